@@ -1,0 +1,352 @@
+//! The Common Genetic Encoding: a linear genome in prefix order (design section 2).
+//!
+//! A [`Genome`] can only be built through validation, so every value of the type obeys
+//! every rule of the encoding; the derived [`Layout`] (parents, depths, subtree ends)
+//! travels with it.
+
+mod json;
+mod mutate;
+mod validate;
+
+pub use json::{FORMAT, JsonError};
+pub use mutate::{AppliedMutation, MutationError, MutationOp, MutationSettings};
+pub use validate::{GenomeError, Layout, MAX_GENES, Rule};
+
+/// Transfer function of a neuron.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    Linear,
+    Tanh,
+    Sigmoid,
+}
+
+impl Activation {
+    #[inline]
+    pub fn apply(self, x: f64) -> f64 {
+        match self {
+            Activation::Linear => x,
+            Activation::Tanh => x.tanh(),
+            Activation::Sigmoid => 1.0 / (1.0 + (-x).exp()),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Linear => "linear",
+            Activation::Tanh => "tanh",
+            Activation::Sigmoid => "sigmoid",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "linear" => Some(Activation::Linear),
+            "tanh" => Some(Activation::Tanh),
+            "sigmoid" => Some(Activation::Sigmoid),
+            _ => None,
+        }
+    }
+}
+
+/// Identifier of a neuron, unique within a genome.
+pub type NeuronId = u32;
+
+/// One gene of the linear genome.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Gene {
+    /// Pops `inputs` values, sums them, applies `activation`; pushes value × `weight`.
+    Neuron {
+        id: NeuronId,
+        inputs: u32,
+        activation: Activation,
+        weight: f64,
+    },
+    /// Pushes input `index` × `weight`.
+    Input { index: u32, weight: f64 },
+    /// Pushes 1.0 × `weight`.
+    Bias { weight: f64 },
+    /// Pushes the source neuron's value at this step × `weight`.
+    Forward { source: NeuronId, weight: f64 },
+    /// Pushes the source neuron's value at the previous step × `weight`.
+    Recurrent { source: NeuronId, weight: f64 },
+}
+
+impl Gene {
+    pub fn weight(&self) -> f64 {
+        match *self {
+            Gene::Neuron { weight, .. }
+            | Gene::Input { weight, .. }
+            | Gene::Bias { weight }
+            | Gene::Forward { weight, .. }
+            | Gene::Recurrent { weight, .. } => weight,
+        }
+    }
+
+    fn weight_mut(&mut self) -> &mut f64 {
+        match self {
+            Gene::Neuron { weight, .. }
+            | Gene::Input { weight, .. }
+            | Gene::Bias { weight }
+            | Gene::Forward { weight, .. }
+            | Gene::Recurrent { weight, .. } => weight,
+        }
+    }
+
+    pub fn is_neuron(&self) -> bool {
+        matches!(self, Gene::Neuron { .. })
+    }
+
+    /// The neuron's id, for neuron genes.
+    pub fn neuron_id(&self) -> Option<NeuronId> {
+        match *self {
+            Gene::Neuron { id, .. } => Some(id),
+            _ => None,
+        }
+    }
+}
+
+/// A validated genome: `genes` in prefix order, for a task with `inputs` inputs and
+/// `outputs` outputs (the output neurons are the roots, in genome order).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Genome {
+    inputs: usize,
+    outputs: usize,
+    genes: Vec<Gene>,
+    layout: Layout,
+}
+
+impl Genome {
+    /// Validates `genes` against every rule of the encoding.
+    pub fn new(inputs: usize, outputs: usize, genes: Vec<Gene>) -> Result<Self, GenomeError> {
+        let layout = validate::validate(inputs, outputs, &genes)?;
+        Ok(Genome {
+            inputs,
+            outputs,
+            genes,
+            layout,
+        })
+    }
+
+    /// The minimal structure: `outputs` linear output neurons (ids 0..outputs), each fed by
+    /// every input, all weights 0.
+    pub fn minimal(inputs: usize, outputs: usize) -> Result<Self, GenomeError> {
+        let mut genes = Vec::with_capacity(outputs * (inputs + 1));
+        for o in 0..outputs {
+            genes.push(Gene::Neuron {
+                id: o as NeuronId,
+                inputs: inputs as u32,
+                activation: Activation::Linear,
+                weight: 0.0,
+            });
+            genes.extend((0..inputs).map(|i| Gene::Input {
+                index: i as u32,
+                weight: 0.0,
+            }));
+        }
+        Genome::new(inputs, outputs, genes)
+    }
+
+    /// A fully connected network with one hidden layer of `hidden` tanh neurons, each with
+    /// a bias, and `outputs` linear outputs, each with a bias; all weights 0. The hidden
+    /// neurons live under output 0; the other outputs read them through forward jumpers.
+    pub fn one_hidden_layer(
+        inputs: usize,
+        hidden: usize,
+        outputs: usize,
+    ) -> Result<Self, GenomeError> {
+        let hidden_id = |h: usize| (outputs + h) as NeuronId;
+        let mut genes = Vec::new();
+        for o in 0..outputs {
+            genes.push(Gene::Neuron {
+                id: o as NeuronId,
+                inputs: hidden as u32 + 1,
+                activation: Activation::Linear,
+                weight: 0.0,
+            });
+            for h in 0..hidden {
+                if o == 0 {
+                    genes.push(Gene::Neuron {
+                        id: hidden_id(h),
+                        inputs: inputs as u32 + 1,
+                        activation: Activation::Tanh,
+                        weight: 0.0,
+                    });
+                    genes.extend((0..inputs).map(|i| Gene::Input {
+                        index: i as u32,
+                        weight: 0.0,
+                    }));
+                    genes.push(Gene::Bias { weight: 0.0 });
+                } else {
+                    genes.push(Gene::Forward {
+                        source: hidden_id(h),
+                        weight: 0.0,
+                    });
+                }
+            }
+            genes.push(Gene::Bias { weight: 0.0 });
+        }
+        Genome::new(inputs, outputs, genes)
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    pub fn outputs(&self) -> usize {
+        self.outputs
+    }
+
+    pub fn genes(&self) -> &[Gene] {
+        &self.genes
+    }
+
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    pub fn len(&self) -> usize {
+        self.genes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.genes.is_empty()
+    }
+
+    pub fn neuron_count(&self) -> usize {
+        self.genes.iter().filter(|g| g.is_neuron()).count()
+    }
+
+    pub fn has_recurrent(&self) -> bool {
+        self.genes
+            .iter()
+            .any(|g| matches!(g, Gene::Recurrent { .. }))
+    }
+
+    /// Whether gene `index` carries an optimisable weight (every gene but the output neurons).
+    pub fn is_optimisable(&self, index: usize) -> bool {
+        self.layout.parent(index).is_some()
+    }
+
+    /// Number of optimisable weights.
+    pub fn weight_count(&self) -> usize {
+        self.genes.len() - self.outputs
+    }
+
+    /// The optimisable weights, in genome order.
+    pub fn weights(&self) -> Vec<f64> {
+        (0..self.genes.len())
+            .filter(|&i| self.is_optimisable(i))
+            .map(|i| self.genes[i].weight())
+            .collect()
+    }
+
+    /// Replaces the optimisable weights; the length must match and every weight be finite.
+    pub fn set_weights(&mut self, weights: &[f64]) -> Result<(), GenomeError> {
+        let expected = self.weight_count();
+        if weights.len() != expected {
+            return Err(GenomeError::WeightCount {
+                expected,
+                found: weights.len(),
+            });
+        }
+        if let Some(position) = weights.iter().position(|w| !w.is_finite()) {
+            return Err(GenomeError::NonFiniteParameter { position });
+        }
+        let layout = &self.layout;
+        let targets = (0..self.genes.len()).filter(|&i| layout.parent(i).is_some());
+        for (i, &w) in targets.zip(weights) {
+            *self.genes[i].weight_mut() = w;
+        }
+        Ok(())
+    }
+
+    /// A copy with `weights` in place of the optimisable weights.
+    pub fn with_weights(&self, weights: &[f64]) -> Result<Self, GenomeError> {
+        let mut g = self.clone();
+        g.set_weights(weights)?;
+        Ok(g)
+    }
+
+    /// The gene index of every neuron, in genome order.
+    pub fn neuron_indices(&self) -> impl Iterator<Item = usize> + '_ {
+        self.genes
+            .iter()
+            .enumerate()
+            .filter(|(_, g)| g.is_neuron())
+            .map(|(i, _)| i)
+    }
+
+    /// Gene index of the neuron with `id`.
+    pub fn index_of(&self, id: NeuronId) -> Option<usize> {
+        self.layout.index_of(id)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minimal_genome_has_one_linear_neuron_per_output_fed_by_every_input() {
+        let g = Genome::minimal(10, 3).unwrap();
+        assert_eq!(g.len(), 33);
+        assert_eq!(g.neuron_count(), 3);
+        assert_eq!(g.weight_count(), 30);
+        assert!(g.weights().iter().all(|&w| w == 0.0));
+        for (o, &root) in g.layout().roots().iter().enumerate() {
+            assert_eq!(
+                g.genes()[root],
+                Gene::Neuron {
+                    id: o as u32,
+                    inputs: 10,
+                    activation: Activation::Linear,
+                    weight: 0.0
+                }
+            );
+        }
+    }
+
+    #[test]
+    fn one_hidden_layer_has_the_weights_of_a_biased_mlp() {
+        let g = Genome::one_hidden_layer(10, 8, 3).unwrap();
+        assert_eq!(g.weight_count(), 8 * 11 + 3 * 9);
+        assert_eq!(g.neuron_count(), 11);
+        assert_eq!(g.layout().roots().len(), 3);
+    }
+
+    #[test]
+    fn set_weights_skips_output_neurons_and_checks_length_and_finiteness() {
+        let mut g = Genome::minimal(2, 1).unwrap();
+        g.set_weights(&[0.5, -1.5]).unwrap();
+        assert_eq!(g.weights(), vec![0.5, -1.5]);
+        assert_eq!(g.genes()[0].weight(), 0.0, "output weight is not optimised");
+        assert_eq!(
+            g.set_weights(&[1.0]),
+            Err(GenomeError::WeightCount {
+                expected: 2,
+                found: 1
+            })
+        );
+        assert_eq!(
+            g.set_weights(&[1.0, f64::NAN]),
+            Err(GenomeError::NonFiniteParameter { position: 1 })
+        );
+        assert_eq!(
+            g.weights(),
+            vec![0.5, -1.5],
+            "a refused update changes nothing"
+        );
+    }
+
+    #[test]
+    fn activations_compute_their_functions() {
+        assert_eq!(Activation::Linear.apply(-2.5), -2.5);
+        assert_eq!(Activation::Tanh.apply(0.5), 0.5f64.tanh());
+        assert_eq!(Activation::Sigmoid.apply(0.0), 0.5);
+        for a in [Activation::Linear, Activation::Tanh, Activation::Sigmoid] {
+            assert_eq!(Activation::from_name(a.name()), Some(a));
+        }
+        assert_eq!(Activation::from_name("relu"), None);
+    }
+}

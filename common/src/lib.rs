@@ -1,0 +1,5 @@
+//! The EANT method, free of networking, tokio and files: the master and the worker
+//! are thin shells around this crate, which is what makes in-process and cluster runs agree.
+
+pub mod genome;
+pub mod network;

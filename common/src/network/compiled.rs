@@ -1,0 +1,380 @@
+//! The compiled form for the hot loop: neurons in a topological order, each a flat run of
+//! connections `(source, parameter index)`, evaluated for a whole batch of input vectors at
+//! once. Values are stored slot-major (`[neuron slot][lane]`) so every connection is one
+//! contiguous multiply-add over the batch, which the compiler vectorises.
+//!
+//! The structure is compiled once per genome; the weights come with each call, so an
+//! optimiser can evaluate thousands of weight vectors without recompiling or allocating.
+//! Each neuron sums its connections in genome order, starting at 0.0, as the interpreter
+//! does, so the two forms agree bit for bit.
+
+use super::NetworkError;
+use crate::genome::{Activation, Gene, Genome};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Source {
+    Input(u32),
+    Bias,
+    /// The value of an earlier slot at this step.
+    Neuron(u32),
+    /// The value of a slot at the previous step.
+    Previous(u32),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Connection {
+    source: Source,
+    param: u32,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct NeuronOp {
+    connections: std::ops::Range<u32>,
+    activation: Activation,
+}
+
+/// A genome's structure, ready to evaluate with any weight vector of the right length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CompiledNetwork {
+    inputs: usize,
+    params: usize,
+    neurons: Vec<NeuronOp>,
+    connections: Vec<Connection>,
+    output_slots: Vec<u32>,
+    recurrent: bool,
+}
+
+/// Reusable buffers for one network and one batch size. For recurrent networks it also
+/// holds each lane's state between steps.
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    lanes: usize,
+    neurons: usize,
+    values: Vec<f64>,
+    previous: Vec<f64>,
+}
+
+impl Workspace {
+    pub fn new(network: &CompiledNetwork, lanes: usize) -> Self {
+        let n = network.neurons.len() * lanes;
+        Workspace {
+            lanes,
+            neurons: network.neurons.len(),
+            values: vec![0.0; n],
+            previous: if network.recurrent {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    pub fn lanes(&self) -> usize {
+        self.lanes
+    }
+
+    /// Forgets every lane's previous step.
+    pub fn reset(&mut self) {
+        self.previous.fill(0.0);
+    }
+}
+
+impl CompiledNetwork {
+    pub fn new(genome: &Genome) -> Self {
+        let layout = genome.layout();
+        let genes = genome.genes();
+        let order = evaluation_order(genome);
+        let mut slot_of = vec![u32::MAX; genes.len()];
+        for (slot, &g) in order.iter().enumerate() {
+            slot_of[g] = slot as u32;
+        }
+        let mut param_of = vec![u32::MAX; genes.len()];
+        let mut params = 0u32;
+        for (i, p) in param_of.iter_mut().enumerate() {
+            if genome.is_optimisable(i) {
+                *p = params;
+                params += 1;
+            }
+        }
+        let source_slot = |id| slot_of[genome.index_of(id).unwrap_or_default()];
+        let mut connections = Vec::with_capacity(genes.len());
+        let mut neurons = Vec::with_capacity(order.len());
+        for &g in &order {
+            let start = connections.len() as u32;
+            for child in layout.children(g) {
+                let source = match genes[child] {
+                    Gene::Input { index, .. } => Source::Input(index),
+                    Gene::Bias { .. } => Source::Bias,
+                    Gene::Neuron { .. } => Source::Neuron(slot_of[child]),
+                    Gene::Forward { source, .. } => Source::Neuron(source_slot(source)),
+                    Gene::Recurrent { source, .. } => Source::Previous(source_slot(source)),
+                };
+                connections.push(Connection {
+                    source,
+                    param: param_of[child],
+                });
+            }
+            let activation = match genes[g] {
+                Gene::Neuron { activation, .. } => activation,
+                _ => Activation::Linear,
+            };
+            neurons.push(NeuronOp {
+                connections: start..connections.len() as u32,
+                activation,
+            });
+        }
+        CompiledNetwork {
+            inputs: genome.inputs(),
+            params: params as usize,
+            neurons,
+            connections,
+            output_slots: layout.roots().iter().map(|&r| slot_of[r]).collect(),
+            recurrent: genome.has_recurrent(),
+        }
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    pub fn outputs(&self) -> usize {
+        self.output_slots.len()
+    }
+
+    pub fn param_count(&self) -> usize {
+        self.params
+    }
+
+    pub fn neuron_count(&self) -> usize {
+        self.neurons.len()
+    }
+
+    pub fn connection_count(&self) -> usize {
+        self.connections.len()
+    }
+
+    pub fn is_recurrent(&self) -> bool {
+        self.recurrent
+    }
+
+    /// Evaluates one step for every lane of the batch. `inputs` is input-major:
+    /// `inputs[k * lanes + lane]` is input `k` of lane `lane`. Read the results with
+    /// [`CompiledNetwork::output`].
+    pub fn evaluate(
+        &self,
+        params: &[f64],
+        inputs: &[f64],
+        ws: &mut Workspace,
+    ) -> Result<(), NetworkError> {
+        let lanes = ws.lanes;
+        if ws.neurons != self.neurons.len() || ws.values.len() != self.neurons.len() * lanes {
+            return Err(NetworkError::WorkspaceShape {
+                ws_neurons: ws.neurons,
+                ws_lanes: lanes,
+                neurons: self.neurons.len(),
+                lanes,
+            });
+        }
+        if params.len() != self.params {
+            return Err(NetworkError::ParameterCount {
+                expected: self.params,
+                found: params.len(),
+            });
+        }
+        if inputs.len() != self.inputs * lanes {
+            return Err(NetworkError::BatchShape {
+                inputs: self.inputs,
+                lanes,
+                expected: self.inputs * lanes,
+                found: inputs.len(),
+            });
+        }
+        let Workspace {
+            values, previous, ..
+        } = ws;
+        for (slot, op) in self.neurons.iter().enumerate() {
+            // Sources of this step are earlier slots, so they all lie in `done`.
+            let (done, rest) = values.split_at_mut(slot * lanes);
+            let acc = &mut rest[..lanes];
+            acc.fill(0.0);
+            let range = op.connections.start as usize..op.connections.end as usize;
+            for conn in &self.connections[range] {
+                let w = params[conn.param as usize];
+                match conn.source {
+                    Source::Bias => acc.iter_mut().for_each(|a| *a += w),
+                    Source::Input(k) => add_scaled(acc, lane_block(inputs, k, lanes), w),
+                    Source::Neuron(s) => add_scaled(acc, lane_block(done, s, lanes), w),
+                    Source::Previous(s) => add_scaled(acc, lane_block(previous, s, lanes), w),
+                }
+            }
+            match op.activation {
+                Activation::Linear => {}
+                a => acc.iter_mut().for_each(|v| *v = a.apply(*v)),
+            }
+        }
+        if self.recurrent {
+            previous.copy_from_slice(values);
+        }
+        Ok(())
+    }
+
+    /// Output `o` of the last [`evaluate`](Self::evaluate), one value per lane.
+    pub fn output<'w>(&self, ws: &'w Workspace, o: usize) -> &'w [f64] {
+        lane_block(&ws.values, self.output_slots[o], ws.lanes)
+    }
+
+    /// One input vector, one step, from a fresh state (allocates; not for the hot loop).
+    pub fn evaluate_one(&self, params: &[f64], inputs: &[f64]) -> Result<Vec<f64>, NetworkError> {
+        if inputs.len() != self.inputs {
+            return Err(NetworkError::InputLength {
+                expected: self.inputs,
+                found: inputs.len(),
+            });
+        }
+        let mut ws = Workspace::new(self, 1);
+        self.evaluate(params, inputs, &mut ws)?;
+        Ok((0..self.outputs())
+            .map(|o| self.output(&ws, o)[0])
+            .collect())
+    }
+}
+
+#[inline]
+fn lane_block(buffer: &[f64], block: u32, lanes: usize) -> &[f64] {
+    &buffer[block as usize * lanes..][..lanes]
+}
+
+#[inline]
+fn add_scaled(acc: &mut [f64], x: &[f64], w: f64) {
+    for (a, &x) in acc.iter_mut().zip(x) {
+        *a += x * w;
+    }
+}
+
+/// Gene indices of the neurons in an order where every neuron comes after the neurons it
+/// reads at this step (tree children and forward-jumper sources): an iterative depth-first
+/// post-order from the outputs, so deep genomes cannot overflow the call stack.
+fn evaluation_order(genome: &Genome) -> Vec<usize> {
+    let layout = genome.layout();
+    let genes = genome.genes();
+    let dependencies = |g: usize| -> Vec<usize> {
+        layout
+            .children(g)
+            .filter_map(|c| match genes[c] {
+                Gene::Neuron { .. } => Some(c),
+                Gene::Forward { source, .. } => genome.index_of(source),
+                _ => None,
+            })
+            .collect()
+    };
+    let mut visited = vec![false; genes.len()];
+    let mut order = Vec::new();
+    for &root in layout.roots() {
+        let mut stack = vec![(root, dependencies(root), 0usize)];
+        visited[root] = true;
+        while let Some((node, deps, next)) = stack.last_mut() {
+            if let Some(&d) = deps.get(*next) {
+                *next += 1;
+                if !visited[d] {
+                    visited[d] = true;
+                    stack.push((d, dependencies(d), 0));
+                }
+            } else {
+                order.push(*node);
+                stack.pop();
+            }
+        }
+    }
+    order
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::Interpreter;
+    use crate::network::interpreter::tests::thesis_example;
+
+    #[test]
+    fn thesis_example_matches_the_interpreter_over_steps_in_every_lane() {
+        let g = thesis_example();
+        let net = CompiledNetwork::new(&g);
+        assert!(net.is_recurrent());
+        assert_eq!(
+            (
+                net.neuron_count(),
+                net.connection_count(),
+                net.param_count()
+            ),
+            (4, 10, 10)
+        );
+        // Three lanes with different inputs; input-major layout.
+        let lanes = [[1.0, 1.0], [0.5, -2.0], [0.0, 3.0]];
+        let inputs: Vec<f64> = (0..2)
+            .flat_map(|k| lanes.iter().map(move |l| l[k]))
+            .collect();
+        let mut ws = Workspace::new(&net, lanes.len());
+        let mut reference: Vec<Interpreter> = lanes.iter().map(|_| Interpreter::new(&g)).collect();
+        for _step in 0..3 {
+            net.evaluate(&g.weights(), &inputs, &mut ws).unwrap();
+            for (lane, x) in lanes.iter().enumerate() {
+                let expect = reference[lane].step(x).unwrap();
+                assert_eq!(net.output(&ws, 0)[lane], expect[0], "lane {lane}");
+            }
+        }
+        ws.reset();
+        net.evaluate(&g.weights(), &inputs, &mut ws).unwrap();
+        let fresh = Interpreter::new(&g).step(&lanes[0]).unwrap();
+        assert_eq!(
+            net.output(&ws, 0)[0],
+            fresh[0],
+            "reset forgets the previous step"
+        );
+    }
+
+    #[test]
+    fn weights_come_with_each_call() {
+        let g = Genome::minimal(2, 2).unwrap();
+        let net = CompiledNetwork::new(&g);
+        let out = net
+            .evaluate_one(&[1.0, 2.0, 3.0, 4.0], &[10.0, 100.0])
+            .unwrap();
+        assert_eq!(out, vec![210.0, 430.0]);
+        let out = net.evaluate_one(&[0.0; 4], &[10.0, 100.0]).unwrap();
+        assert_eq!(out, vec![0.0, 0.0]);
+    }
+
+    #[test]
+    fn shape_mismatches_are_errors() {
+        let g = Genome::minimal(2, 1).unwrap();
+        let net = CompiledNetwork::new(&g);
+        let mut ws = Workspace::new(&net, 4);
+        assert_eq!(
+            net.evaluate(&[1.0], &[0.0; 8], &mut ws),
+            Err(NetworkError::ParameterCount {
+                expected: 2,
+                found: 1
+            })
+        );
+        assert!(matches!(
+            net.evaluate(&[1.0, 1.0], &[0.0; 7], &mut ws),
+            Err(NetworkError::BatchShape {
+                expected: 8,
+                found: 7,
+                ..
+            })
+        ));
+        let other = CompiledNetwork::new(&thesis_example());
+        let mut wrong = Workspace::new(&other, 4);
+        assert!(matches!(
+            net.evaluate(&[1.0, 1.0], &[0.0; 8], &mut wrong),
+            Err(NetworkError::WorkspaceShape { .. })
+        ));
+        assert!(matches!(
+            net.evaluate_one(&[1.0, 1.0], &[0.0; 3]),
+            Err(NetworkError::InputLength {
+                expected: 2,
+                found: 3
+            })
+        ));
+    }
+}
