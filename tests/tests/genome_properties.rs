@@ -61,7 +61,8 @@ fn assert_compiled_agrees(g: &Genome, batches: &[Vec<f64>], case: u64) {
     let mut ws = Workspace::new(&net, LANES);
     let params = g.weights();
     for (step, batch) in batches.iter().enumerate() {
-        net.evaluate(&params, batch, &mut ws).unwrap();
+        ws.set_inputs(batch).unwrap();
+        net.evaluate(&params, &mut ws).unwrap();
         for (lane, lane_expected) in expected[step].iter().enumerate() {
             for (o, &b) in lane_expected.iter().enumerate() {
                 let a = net.output(&ws, o)[lane];

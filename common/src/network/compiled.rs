@@ -11,19 +11,12 @@
 use super::NetworkError;
 use crate::genome::{Activation, Gene, Genome};
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Source {
-    Input(u32),
-    Bias,
-    /// The value of an earlier slot at this step.
-    Neuron(u32),
-    /// The value of a slot at the previous step.
-    Previous(u32),
-}
-
+/// Where a connection reads from: a row of the workspace's value buffer, laid out as
+/// `[inputs | a row of ones (bias) | previous step's neurons | this step's neurons]`, so
+/// every source of a neuron is a row above its own.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Connection {
-    source: Source,
+    row: u32,
     param: u32,
 }
 
@@ -40,32 +33,36 @@ pub struct CompiledNetwork {
     params: usize,
     neurons: Vec<NeuronOp>,
     connections: Vec<Connection>,
-    output_slots: Vec<u32>,
+    /// Row of each output neuron.
+    output_rows: Vec<u32>,
     recurrent: bool,
 }
 
-/// Reusable buffers for one network and one batch size. For recurrent networks it also
-/// holds each lane's state between steps.
+/// Reusable buffers for one network and one batch size: the value rows (inputs included,
+/// so a fixed batch is loaded once) and, for recurrent networks, each lane's state.
 #[derive(Clone, Debug)]
 pub struct Workspace {
     lanes: usize,
+    inputs: usize,
     neurons: usize,
+    recurrent: bool,
+    /// The rows described at [`Connection`].
     values: Vec<f64>,
-    previous: Vec<f64>,
+    /// Each connection's weight for the current call, gathered once per call.
+    weights: Vec<f64>,
 }
 
 impl Workspace {
     pub fn new(network: &CompiledNetwork, lanes: usize) -> Self {
-        let n = network.neurons.len() * lanes;
+        let mut values = vec![0.0; network.rows() * lanes];
+        values[network.inputs * lanes..][..lanes].fill(1.0);
         Workspace {
             lanes,
+            inputs: network.inputs,
             neurons: network.neurons.len(),
-            values: vec![0.0; n],
-            previous: if network.recurrent {
-                vec![0.0; n]
-            } else {
-                Vec::new()
-            },
+            recurrent: network.recurrent,
+            values,
+            weights: vec![0.0; network.connections.len()],
         }
     }
 
@@ -75,7 +72,26 @@ impl Workspace {
 
     /// Forgets every lane's previous step.
     pub fn reset(&mut self) {
-        self.previous.fill(0.0);
+        if self.recurrent {
+            let start = (self.inputs + 1) * self.lanes;
+            self.values[start..][..self.neurons * self.lanes].fill(0.0);
+        }
+    }
+
+    /// Loads the batch's inputs, input-major: `inputs[k * lanes + lane]` is input `k` of
+    /// lane `lane`. They stay until replaced.
+    pub fn set_inputs(&mut self, inputs: &[f64]) -> Result<(), NetworkError> {
+        let expected = self.inputs * self.lanes;
+        if inputs.len() != expected {
+            return Err(NetworkError::BatchShape {
+                inputs: self.inputs,
+                lanes: self.lanes,
+                expected,
+                found: inputs.len(),
+            });
+        }
+        self.values[..expected].copy_from_slice(inputs);
+        Ok(())
     }
 }
 
@@ -83,12 +99,16 @@ impl CompiledNetwork {
     pub fn new(genome: &Genome) -> Self {
         let layout = genome.layout();
         let genes = genome.genes();
+        let inputs = genome.inputs();
+        let recurrent = genome.has_recurrent();
         let order = evaluation_order(genome);
-        let mut slot_of = vec![u32::MAX; genes.len()];
+        let previous_base = inputs as u32 + 1;
+        let neuron_base = previous_base + if recurrent { order.len() as u32 } else { 0 };
+        let mut slot_of = vec![0u32; genes.len()];
         for (slot, &g) in order.iter().enumerate() {
             slot_of[g] = slot as u32;
         }
-        let mut param_of = vec![u32::MAX; genes.len()];
+        let mut param_of = vec![0u32; genes.len()];
         let mut params = 0u32;
         for (i, p) in param_of.iter_mut().enumerate() {
             if genome.is_optimisable(i) {
@@ -96,21 +116,21 @@ impl CompiledNetwork {
                 params += 1;
             }
         }
-        let source_slot = |id| slot_of[genome.index_of(id).unwrap_or_default()];
+        let slot_of_id = |id| slot_of[genome.index_of(id).unwrap_or_default()];
         let mut connections = Vec::with_capacity(genes.len());
         let mut neurons = Vec::with_capacity(order.len());
         for &g in &order {
             let start = connections.len() as u32;
             for child in layout.children(g) {
-                let source = match genes[child] {
-                    Gene::Input { index, .. } => Source::Input(index),
-                    Gene::Bias { .. } => Source::Bias,
-                    Gene::Neuron { .. } => Source::Neuron(slot_of[child]),
-                    Gene::Forward { source, .. } => Source::Neuron(source_slot(source)),
-                    Gene::Recurrent { source, .. } => Source::Previous(source_slot(source)),
+                let row = match genes[child] {
+                    Gene::Input { index, .. } => index,
+                    Gene::Bias { .. } => inputs as u32,
+                    Gene::Neuron { .. } => neuron_base + slot_of[child],
+                    Gene::Forward { source, .. } => neuron_base + slot_of_id(source),
+                    Gene::Recurrent { source, .. } => previous_base + slot_of_id(source),
                 };
                 connections.push(Connection {
-                    source,
+                    row,
                     param: param_of[child],
                 });
             }
@@ -124,13 +144,31 @@ impl CompiledNetwork {
             });
         }
         CompiledNetwork {
-            inputs: genome.inputs(),
+            inputs,
             params: params as usize,
             neurons,
             connections,
-            output_slots: layout.roots().iter().map(|&r| slot_of[r]).collect(),
-            recurrent: genome.has_recurrent(),
+            output_rows: layout
+                .roots()
+                .iter()
+                .map(|&r| neuron_base + slot_of[r])
+                .collect(),
+            recurrent,
         }
+    }
+
+    /// Rows of the value buffer: inputs, the ones row, previous values, current values.
+    fn rows(&self) -> usize {
+        let previous = if self.recurrent {
+            self.neurons.len()
+        } else {
+            0
+        };
+        self.inputs + 1 + previous + self.neurons.len()
+    }
+
+    fn neuron_base(&self) -> usize {
+        self.rows() - self.neurons.len()
     }
 
     pub fn inputs(&self) -> usize {
@@ -138,7 +176,7 @@ impl CompiledNetwork {
     }
 
     pub fn outputs(&self) -> usize {
-        self.output_slots.len()
+        self.output_rows.len()
     }
 
     pub fn param_count(&self) -> usize {
@@ -157,17 +195,15 @@ impl CompiledNetwork {
         self.recurrent
     }
 
-    /// Evaluates one step for every lane of the batch. `inputs` is input-major:
-    /// `inputs[k * lanes + lane]` is input `k` of lane `lane`. Read the results with
-    /// [`CompiledNetwork::output`].
-    pub fn evaluate(
-        &self,
-        params: &[f64],
-        inputs: &[f64],
-        ws: &mut Workspace,
-    ) -> Result<(), NetworkError> {
+    /// Evaluates one step for every lane of the batch loaded by
+    /// [`Workspace::set_inputs`]. Read the results with [`CompiledNetwork::output`].
+    pub fn evaluate(&self, params: &[f64], ws: &mut Workspace) -> Result<(), NetworkError> {
         let lanes = ws.lanes;
-        if ws.neurons != self.neurons.len() || ws.values.len() != self.neurons.len() * lanes {
+        if ws.neurons != self.neurons.len()
+            || ws.inputs != self.inputs
+            || ws.recurrent != self.recurrent
+            || ws.weights.len() != self.connections.len()
+        {
             return Err(NetworkError::WorkspaceShape {
                 ws_neurons: ws.neurons,
                 ws_lanes: lanes,
@@ -181,46 +217,42 @@ impl CompiledNetwork {
                 found: params.len(),
             });
         }
-        if inputs.len() != self.inputs * lanes {
-            return Err(NetworkError::BatchShape {
-                inputs: self.inputs,
-                lanes,
-                expected: self.inputs * lanes,
-                found: inputs.len(),
-            });
+        for (w, c) in ws.weights.iter_mut().zip(&self.connections) {
+            *w = params[c.param as usize];
         }
+        let base = self.neuron_base();
         let Workspace {
-            values, previous, ..
+            values, weights, ..
         } = ws;
         for (slot, op) in self.neurons.iter().enumerate() {
-            // Sources of this step are earlier slots, so they all lie in `done`.
-            let (done, rest) = values.split_at_mut(slot * lanes);
-            let acc = &mut rest[..lanes];
-            acc.fill(0.0);
+            // Every source row lies above this neuron's row, in `done`.
+            let (done, rest) = values.split_at_mut((base + slot) * lanes);
+            let out = &mut rest[..lanes];
             let range = op.connections.start as usize..op.connections.end as usize;
-            for conn in &self.connections[range] {
-                let w = params[conn.param as usize];
-                match conn.source {
-                    Source::Bias => acc.iter_mut().for_each(|a| *a += w),
-                    Source::Input(k) => add_scaled(acc, lane_block(inputs, k, lanes), w),
-                    Source::Neuron(s) => add_scaled(acc, lane_block(done, s, lanes), w),
-                    Source::Previous(s) => add_scaled(acc, lane_block(previous, s, lanes), w),
+            // Summed from 0.0 over the connections in genome order, as the interpreter does.
+            out.fill(0.0);
+            for (conn, &w) in self.connections[range.clone()].iter().zip(&weights[range]) {
+                let x = &done[conn.row as usize * lanes..][..lanes];
+                for (acc, &x) in out.iter_mut().zip(x) {
+                    *acc += x * w;
                 }
             }
             match op.activation {
                 Activation::Linear => {}
-                a => acc.iter_mut().for_each(|v| *v = a.apply(*v)),
+                a => out.iter_mut().for_each(|v| *v = a.apply(*v)),
             }
         }
         if self.recurrent {
-            previous.copy_from_slice(values);
+            let n = self.neurons.len() * lanes;
+            let (above, current) = values.split_at_mut(base * lanes);
+            above[(self.inputs + 1) * lanes..][..n].copy_from_slice(&current[..n]);
         }
         Ok(())
     }
 
     /// Output `o` of the last [`evaluate`](Self::evaluate), one value per lane.
     pub fn output<'w>(&self, ws: &'w Workspace, o: usize) -> &'w [f64] {
-        lane_block(&ws.values, self.output_slots[o], ws.lanes)
+        &ws.values[self.output_rows[o] as usize * ws.lanes..][..ws.lanes]
     }
 
     /// One input vector, one step, from a fresh state (allocates; not for the hot loop).
@@ -232,22 +264,11 @@ impl CompiledNetwork {
             });
         }
         let mut ws = Workspace::new(self, 1);
-        self.evaluate(params, inputs, &mut ws)?;
+        ws.set_inputs(inputs)?;
+        self.evaluate(params, &mut ws)?;
         Ok((0..self.outputs())
             .map(|o| self.output(&ws, o)[0])
             .collect())
-    }
-}
-
-#[inline]
-fn lane_block(buffer: &[f64], block: u32, lanes: usize) -> &[f64] {
-    &buffer[block as usize * lanes..][..lanes]
-}
-
-#[inline]
-fn add_scaled(acc: &mut [f64], x: &[f64], w: f64) {
-    for (a, &x) in acc.iter_mut().zip(x) {
-        *a += x * w;
     }
 }
 
@@ -313,16 +334,17 @@ mod tests {
             .flat_map(|k| lanes.iter().map(move |l| l[k]))
             .collect();
         let mut ws = Workspace::new(&net, lanes.len());
+        ws.set_inputs(&inputs).unwrap();
         let mut reference: Vec<Interpreter> = lanes.iter().map(|_| Interpreter::new(&g)).collect();
         for _step in 0..3 {
-            net.evaluate(&g.weights(), &inputs, &mut ws).unwrap();
+            net.evaluate(&g.weights(), &mut ws).unwrap();
             for (lane, x) in lanes.iter().enumerate() {
                 let expect = reference[lane].step(x).unwrap();
                 assert_eq!(net.output(&ws, 0)[lane], expect[0], "lane {lane}");
             }
         }
         ws.reset();
-        net.evaluate(&g.weights(), &inputs, &mut ws).unwrap();
+        net.evaluate(&g.weights(), &mut ws).unwrap();
         let fresh = Interpreter::new(&g).step(&lanes[0]).unwrap();
         assert_eq!(
             net.output(&ws, 0)[0],
@@ -349,14 +371,14 @@ mod tests {
         let net = CompiledNetwork::new(&g);
         let mut ws = Workspace::new(&net, 4);
         assert_eq!(
-            net.evaluate(&[1.0], &[0.0; 8], &mut ws),
+            net.evaluate(&[1.0], &mut ws),
             Err(NetworkError::ParameterCount {
                 expected: 2,
                 found: 1
             })
         );
         assert!(matches!(
-            net.evaluate(&[1.0, 1.0], &[0.0; 7], &mut ws),
+            ws.set_inputs(&[0.0; 7]),
             Err(NetworkError::BatchShape {
                 expected: 8,
                 found: 7,
@@ -366,7 +388,7 @@ mod tests {
         let other = CompiledNetwork::new(&thesis_example());
         let mut wrong = Workspace::new(&other, 4);
         assert!(matches!(
-            net.evaluate(&[1.0, 1.0], &[0.0; 8], &mut wrong),
+            net.evaluate(&[1.0, 1.0], &mut wrong),
             Err(NetworkError::WorkspaceShape { .. })
         ));
         assert!(matches!(
