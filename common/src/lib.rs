@@ -3,3 +3,5 @@
 
 pub mod genome;
 pub mod network;
+pub mod servo;
+pub mod task;

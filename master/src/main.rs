@@ -1,11 +1,14 @@
 //! `eant-master`: the main job and the tools around it.
 
+mod tools;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
+use anyhow::Result;
+use clap::{Parser, Subcommand, ValueEnum};
 use eant_common::genome::Genome;
+use eant_common::servo::PoseSet;
 
 #[derive(Parser)]
 #[command(
@@ -18,8 +21,41 @@ struct Cli {
     command: Command,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum Set {
+    /// The paper's 937 fitness poses.
+    Test,
+    /// The 2000 held-out poses.
+    Train,
+}
+
+impl From<Set> for PoseSet {
+    fn from(s: Set) -> Self {
+        match s {
+            Set::Test => PoseSet::Test,
+            Set::Train => PoseSet::Train,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Print the error of each baseline controller on the servo task.
+    Baseline {
+        #[arg(long, value_enum, default_value = "test")]
+        set: Set,
+        /// One JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Evaluate a genome file on the servo task.
+    Eval {
+        genome: PathBuf,
+        #[arg(long, value_enum, default_value = "test")]
+        set: Set,
+        #[arg(long)]
+        json: bool,
+    },
     /// Genome tools: make the minimal genome, or check and describe a genome file.
     #[command(subcommand)]
     Genome(GenomeCommand),
@@ -50,13 +86,13 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
+        Command::Eval { genome, set, json } => tools::eval(&genome, set.into(), json)?,
         Command::Genome(GenomeCommand::Minimal { inputs, outputs }) => {
             print!("{}", Genome::minimal(inputs, outputs)?.to_json());
         }
         Command::Genome(GenomeCommand::Check { file }) => {
-            let text = std::fs::read_to_string(&file)
-                .with_context(|| format!("cannot read {}", file.display()))?;
-            let genome = Genome::from_json(&text).with_context(|| format!("{}", file.display()))?;
+            let genome = tools::load_genome(&file)?;
             println!(
                 "{}: valid; {} inputs, {} outputs, {} genes, {} neurons, {} weights{}",
                 file.display(),

@@ -1,0 +1,60 @@
+//! One fitness evaluation of the servo task (937 poses, one thread), fast path against the
+//! normative path as the baseline. Run with
+//! `cargo run --release -p eant-common --example servo_bench`.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use eant_common::genome::Genome;
+use eant_common::servo::{PoseSet, ServoTask};
+use eant_common::task::Task;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Median over `repeats` timings of `iters` calls, in µs per call.
+fn time_us(repeats: usize, iters: usize, mut f: impl FnMut()) -> f64 {
+    let mut samples: Vec<f64> = (0..repeats)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..iters {
+                f();
+            }
+            start.elapsed().as_secs_f64() * 1e6 / iters as f64
+        })
+        .collect();
+    samples.sort_by(f64::total_cmp);
+    samples[repeats / 2]
+}
+
+fn main() {
+    let task = ServoTask::new(PoseSet::Test);
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for (name, genome) in [
+        ("minimal 10-3", Genome::minimal(10, 3).expect("valid")),
+        (
+            "10-8-3 tanh",
+            Genome::one_hidden_layer(10, 8, 3).expect("valid"),
+        ),
+    ] {
+        let w: Vec<f64> = (0..genome.weight_count())
+            .map(|_| rng.random_range(-0.1..0.1))
+            .collect();
+        let genome = genome.with_weights(&w).expect("weights fit");
+        let mut fast = task.evaluator(&genome).expect("shape fits");
+        let fast_us = time_us(15, 300, || {
+            black_box(fast.error(black_box(&w)).expect("finite"));
+        });
+        let normative_us = time_us(5, 10, || {
+            black_box(
+                task.evaluate_genome(black_box(&genome))
+                    .expect("shape fits"),
+            );
+        });
+        println!(
+            "{{\"genome\":\"{name}\",\"weights\":{},\"poses\":937,\"fast_us_per_eval\":{fast_us:.2},\"evals_per_second\":{:.0},\"normative_us_per_eval\":{normative_us:.1},\"speedup\":{:.1}}}",
+            genome.weight_count(),
+            1e6 / fast_us,
+            normative_us / fast_us
+        );
+    }
+}

@@ -1,0 +1,245 @@
+//! The visual-servoing task of the paper, as `../shared/servo/vs_spec.md` specifies it:
+//! an eye-in-hand camera makes one move towards a four-marker object from each start pose;
+//! e(N) sums the squared marker deviations after the move, plus badness.
+
+pub mod baseline;
+mod fast;
+pub mod pose;
+pub mod sim;
+
+pub use fast::FastEvaluator;
+pub use pose::{Pose, TEST_POSES, TRAIN_POSES};
+
+use crate::genome::Genome;
+use crate::network::Interpreter;
+use crate::task::{Evaluator, Fingerprint, Task, TaskError};
+
+/// Focal length, mm.
+pub const F: f64 = 4.0;
+/// Half the chip's width and height, mm (the chip is 8/3 × 2 mm).
+pub const HALF_W: f64 = 4.0 / 3.0;
+pub const HALF_H: f64 = 1.0;
+/// Depth of the object plane in the world (goal camera) frame, mm.
+pub const Z_STAR: f64 = 200.0;
+/// Half the marker square's side, mm.
+pub const A: f64 = 42.0;
+pub const MARKERS: [[f64; 3]; 4] = [
+    [-A, -A, Z_STAR],
+    [A, -A, Z_STAR],
+    [A, A, Z_STAR],
+    [-A, A, Z_STAR],
+];
+/// Deviation charged for an invisible marker, mm².
+pub const P_INV: f64 = 25.0;
+/// Closer than this to the object plane counts as touching it, mm.
+pub const D_TOUCH: f64 = 50.0;
+pub const P_TOUCH: f64 = 100.0;
+/// A network's raw outputs are scaled by this to give the move in mm.
+pub const OUTPUT_SCALE: f64 = 100.0;
+pub const INPUTS: usize = 10;
+pub const OUTPUTS: usize = 3;
+
+/// Which pose set a task uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PoseSet {
+    /// The 937 poses of the paper's fitness.
+    Test,
+    /// The 2000 held-out poses after them.
+    Train,
+}
+
+impl PoseSet {
+    pub fn name(self) -> &'static str {
+        match self {
+            PoseSet::Test => "test",
+            PoseSet::Train => "train",
+        }
+    }
+}
+
+/// What a controller sees at a start pose.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Observation {
+    /// The current image y.
+    pub y: [[f64; 2]; 4],
+    /// The 10-D network input.
+    pub x: [f64; 10],
+    /// True depth Z_c of each marker (only the reference Jacobian variant may use it).
+    pub depth: [f64; 4],
+}
+
+/// A start pose with what is seen from it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartPose {
+    pub pose: Pose,
+    pub observation: Observation,
+}
+
+/// The outcome of one normative evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluation {
+    /// e(N), summed in pose order.
+    pub error: f64,
+    pub per_pose: Vec<f64>,
+    /// Poses where at least one marker left the image (or went behind the camera).
+    pub lost_marker_poses: usize,
+    pub touch_poses: usize,
+}
+
+/// The servo task on one pose set.
+pub struct ServoTask {
+    set: PoseSet,
+    y_star: [[f64; 2]; 4],
+    starts: Vec<StartPose>,
+    fast: fast::FastTables,
+    fingerprint: String,
+}
+
+impl ServoTask {
+    pub fn new(set: PoseSet) -> Self {
+        let poses = match set {
+            PoseSet::Test => pose::test_set(),
+            PoseSet::Train => pose::train_set(),
+        };
+        let y_star = sim::y_star();
+        let starts: Vec<StartPose> = poses
+            .into_iter()
+            .map(|pose| {
+                let img = sim::image(&pose.c, &pose.r);
+                let observation = Observation {
+                    x: sim::input(&img.uv, &y_star),
+                    y: img.uv,
+                    depth: img.depth,
+                };
+                StartPose { pose, observation }
+            })
+            .collect();
+        let fingerprint = fingerprint(set, &starts);
+        ServoTask {
+            set,
+            y_star,
+            fast: fast::FastTables::new(&starts),
+            starts,
+            fingerprint,
+        }
+    }
+
+    pub fn set(&self) -> PoseSet {
+        self.set
+    }
+
+    pub fn starts(&self) -> &[StartPose] {
+        &self.starts
+    }
+
+    pub fn y_star(&self) -> &[[f64; 2]; 4] {
+        &self.y_star
+    }
+
+    /// The normative path: each pose's move from `controller` (in mm, camera frame),
+    /// executed and scored exactly as the spec writes it.
+    pub fn evaluate_normative(
+        &self,
+        mut controller: impl FnMut(&Observation) -> [f64; 3],
+    ) -> Evaluation {
+        let mut eval = Evaluation {
+            error: 0.0,
+            per_pose: Vec::with_capacity(self.starts.len()),
+            lost_marker_poses: 0,
+            touch_poses: 0,
+        };
+        for start in &self.starts {
+            let m = controller(&start.observation);
+            let c_after = sim::execute_move(&start.pose.c, &start.pose.r, &m);
+            let e = sim::pose_error(&c_after, &start.pose.r, &self.y_star);
+            eval.error += e.error;
+            eval.per_pose.push(e.error);
+            eval.lost_marker_poses += (e.lost_markers > 0) as usize;
+            eval.touch_poses += e.touched as usize;
+        }
+        eval
+    }
+
+    /// The normative error of a genome: the reference interpreter, one fresh step per pose,
+    /// outputs scaled by OUTPUT_SCALE.
+    pub fn evaluate_genome(&self, genome: &Genome) -> Result<Evaluation, TaskError> {
+        self.check_shape(genome)?;
+        let mut net = Interpreter::new(genome);
+        let mut failure = None;
+        let eval = self.evaluate_normative(|obs| {
+            net.reset();
+            match net.step(&obs.x) {
+                Ok(o) => [
+                    OUTPUT_SCALE * o[0],
+                    OUTPUT_SCALE * o[1],
+                    OUTPUT_SCALE * o[2],
+                ],
+                Err(e) => {
+                    failure = Some(e);
+                    [0.0; 3]
+                }
+            }
+        });
+        match failure {
+            Some(e) => Err(e.into()),
+            None => Ok(eval),
+        }
+    }
+}
+
+fn fingerprint(set: PoseSet, starts: &[StartPose]) -> String {
+    let mut h = Fingerprint::default();
+    h.str("eant servo vs_spec v1").str(set.name());
+    for v in [
+        F,
+        HALF_W,
+        HALF_H,
+        Z_STAR,
+        A,
+        P_INV,
+        D_TOUCH,
+        P_TOUCH,
+        OUTPUT_SCALE,
+    ] {
+        h.f64(v);
+    }
+    h.u64(starts.len() as u64);
+    for s in starts {
+        h.u64(s.pose.halton_index);
+        s.pose
+            .params
+            .iter()
+            .chain(&s.pose.c)
+            .chain(s.pose.r.iter().flatten())
+            .for_each(|&v| {
+                h.f64(v);
+            });
+    }
+    h.hex()
+}
+
+impl Task for ServoTask {
+    fn name(&self) -> &str {
+        match self.set {
+            PoseSet::Test => "servo/test",
+            PoseSet::Train => "servo/train",
+        }
+    }
+
+    fn inputs(&self) -> usize {
+        INPUTS
+    }
+
+    fn outputs(&self) -> usize {
+        OUTPUTS
+    }
+
+    fn fingerprint(&self) -> String {
+        self.fingerprint.clone()
+    }
+
+    fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
+        self.check_shape(genome)?;
+        Ok(Box::new(FastEvaluator::new(self, genome)))
+    }
+}

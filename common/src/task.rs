@@ -1,0 +1,128 @@
+//! What a fitness task offers the method: its shape, a fingerprint that proves two
+//! processes simulate the same task, and the error of a genome's compiled network for any
+//! weight vector (lower is better; fitness is its negative).
+
+use crate::genome::Genome;
+use crate::network::NetworkError;
+
+/// Why a task cannot evaluate a controller.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TaskError {
+    #[error(
+        "the task {task} needs a genome with {inputs} inputs and {outputs} outputs, not {found_inputs} and {found_outputs}"
+    )]
+    Shape {
+        task: String,
+        inputs: usize,
+        outputs: usize,
+        found_inputs: usize,
+        found_outputs: usize,
+    },
+    #[error("parameter {position} is not finite")]
+    NonFiniteParameter { position: usize },
+    #[error(transparent)]
+    Network(#[from] NetworkError),
+}
+
+/// Evaluates one genome's structure for many weight vectors, reusing its buffers.
+pub trait Evaluator {
+    /// Number of weights `error` expects (the genome's optimisable weights).
+    fn param_count(&self) -> usize;
+    /// The task's error e(N) of the network with weights `params`.
+    fn error(&mut self, params: &[f64]) -> Result<f64, TaskError>;
+}
+
+/// A fitness task.
+pub trait Task: Send + Sync {
+    fn name(&self) -> &str;
+    fn inputs(&self) -> usize;
+    fn outputs(&self) -> usize;
+    /// A stable hash of the task's constants and data, equal across runs and machines.
+    fn fingerprint(&self) -> String;
+    /// An evaluator for `genome`'s structure.
+    fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError>;
+
+    /// Checks that `genome` fits this task.
+    fn check_shape(&self, genome: &Genome) -> Result<(), TaskError> {
+        if genome.inputs() == self.inputs() && genome.outputs() == self.outputs() {
+            return Ok(());
+        }
+        Err(TaskError::Shape {
+            task: self.name().to_string(),
+            inputs: self.inputs(),
+            outputs: self.outputs(),
+            found_inputs: genome.inputs(),
+            found_outputs: genome.outputs(),
+        })
+    }
+}
+
+/// Refuses NaN and infinite weights before they reach a simulator.
+pub fn check_finite(params: &[f64]) -> Result<(), TaskError> {
+    match params.iter().position(|p| !p.is_finite()) {
+        Some(position) => Err(TaskError::NonFiniteParameter { position }),
+        None => Ok(()),
+    }
+}
+
+/// FNV-1a, 64 bit: a fixed, portable hash for fingerprints (not for adversaries: a
+/// master re-evaluates what workers return anyway).
+#[derive(Clone, Debug)]
+pub struct Fingerprint(u64);
+
+impl Default for Fingerprint {
+    fn default() -> Self {
+        Fingerprint(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fingerprint {
+    pub fn bytes(&mut self, bytes: &[u8]) -> &mut Self {
+        for &b in bytes {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+        self
+    }
+
+    pub fn str(&mut self, s: &str) -> &mut Self {
+        self.u64(s.len() as u64).bytes(s.as_bytes())
+    }
+
+    pub fn u64(&mut self, v: u64) -> &mut Self {
+        self.bytes(&v.to_le_bytes())
+    }
+
+    pub fn f64(&mut self, v: f64) -> &mut Self {
+        self.u64(v.to_bits())
+    }
+
+    pub fn hex(&self) -> String {
+        format!("{:016x}", self.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fingerprint_is_fnv1a_and_sensitive_to_every_bit() {
+        // FNV-1a 64 of "a" is a published test vector.
+        assert_eq!(Fingerprint::default().bytes(b"a").hex(), "af63dc4c8601ec8c");
+        let a = Fingerprint::default().f64(1.0).hex();
+        let b = Fingerprint::default()
+            .f64(f64::from_bits(1.0f64.to_bits() + 1))
+            .hex();
+        assert_ne!(a, b);
+    }
+
+    #[test]
+    fn non_finite_parameters_are_named() {
+        assert_eq!(check_finite(&[1.0, 2.0]), Ok(()));
+        assert_eq!(
+            check_finite(&[1.0, f64::NAN]),
+            Err(TaskError::NonFiniteParameter { position: 1 })
+        );
+    }
+}

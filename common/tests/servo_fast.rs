@@ -1,0 +1,110 @@
+//! The fast fitness evaluator against the normative path.
+
+use eant_common::genome::{Genome, MutationOp, MutationSettings};
+use eant_common::servo::{PoseSet, ServoTask, baseline};
+use eant_common::task::{Task, TaskError};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+#[test]
+fn minimal_genome_with_zero_weights_is_exactly_the_no_move_error() {
+    let task = ServoTask::new(PoseSet::Test);
+    let g = Genome::minimal(10, 3).unwrap();
+    let no_move = task.evaluate_normative(baseline::no_move).error;
+    assert_eq!(no_move, 2721.771877864912);
+    assert_eq!(task.evaluate_genome(&g).unwrap().error, no_move);
+    let mut fast = task.evaluator(&g).unwrap();
+    assert_eq!(fast.error(&g.weights()).unwrap(), no_move);
+}
+
+#[test]
+fn fast_path_matches_the_normative_path_on_random_genomes() {
+    let task = ServoTask::new(PoseSet::Test);
+    let ops = MutationSettings::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (mut hidden, mut jumpers, mut lost, mut touched) = (0, 0, 0, 0);
+    for case in 0..300 {
+        let mut g = Genome::minimal(10, 3).unwrap();
+        for _ in 0..rng.random_range(0..6) {
+            let neurons: Vec<usize> = g.neuron_indices().collect();
+            let target = neurons[rng.random_range(0..neurons.len())];
+            let op = if rng.random_bool(0.5) {
+                MutationOp::AddSubnetwork
+            } else {
+                MutationOp::AddForwardJumper
+            };
+            if let Some(child) = g.apply_mutation(op, target, &ops, &mut rng).unwrap() {
+                g = child;
+            }
+        }
+        // Scales from gentle to wild, so that some poses lose markers or touch.
+        let scale = [0.05, 0.3, 1.0, 3.0][case % 4];
+        let w: Vec<f64> = (0..g.weight_count())
+            .map(|_| rng.random_range(-scale..scale))
+            .collect();
+        g.set_weights(&w).unwrap();
+        let normative = task.evaluate_genome(&g).unwrap();
+        let fast = task.evaluator(&g).unwrap().error(&w).unwrap();
+        let rel = (fast - normative.error).abs() / normative.error.abs().max(1e-300);
+        assert!(
+            rel <= 1e-9,
+            "case {case}: fast {fast} vs normative {}",
+            normative.error
+        );
+        hidden += (g.neuron_count() > 3) as u32;
+        jumpers +=
+            g.genes()
+                .iter()
+                .any(|x| matches!(x, eant_common::genome::Gene::Forward { .. })) as u32;
+        lost += (normative.lost_marker_poses > 0) as u32;
+        touched += (normative.touch_poses > 0) as u32;
+    }
+    assert!(
+        hidden > 100 && jumpers > 30,
+        "structure exercised: {hidden} with hidden neurons, {jumpers} with jumpers"
+    );
+    assert!(
+        lost > 30 && touched > 30,
+        "badness exercised: {lost} losing markers, {touched} touching"
+    );
+}
+
+#[test]
+fn evaluator_refuses_wrong_shapes_and_non_finite_weights() {
+    let task = ServoTask::new(PoseSet::Test);
+    let err = task
+        .evaluator(&Genome::minimal(9, 3).unwrap())
+        .err()
+        .unwrap();
+    assert!(
+        matches!(
+            err,
+            TaskError::Shape {
+                found_inputs: 9,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let g = Genome::minimal(10, 3).unwrap();
+    let mut fast = task.evaluator(&g).unwrap();
+    let mut w = vec![0.0; 30];
+    w[4] = f64::NAN;
+    assert_eq!(
+        fast.error(&w),
+        Err(TaskError::NonFiniteParameter { position: 4 })
+    );
+    assert!(matches!(fast.error(&[0.0; 29]), Err(TaskError::Network(_))));
+}
+
+#[test]
+fn fingerprint_is_stable_and_tells_the_sets_apart() {
+    let test = ServoTask::new(PoseSet::Test);
+    let again = ServoTask::new(PoseSet::Test);
+    assert_eq!(test.fingerprint(), again.fingerprint());
+    assert_eq!(test.fingerprint().len(), 16);
+    assert_ne!(
+        test.fingerprint(),
+        ServoTask::new(PoseSet::Train).fingerprint()
+    );
+}

@@ -1,0 +1,96 @@
+//! The offline tools: `baseline` and `eval` on the servo task, and the genome helpers.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use eant_common::genome::Genome;
+use eant_common::servo::{PoseSet, ServoTask, baseline};
+
+/// Reads and validates a genome file.
+pub fn load_genome(path: &Path) -> Result<Genome> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Genome::from_json(&text).with_context(|| format!("{}", path.display()))
+}
+
+pub fn baseline(set: PoseSet, json: bool) -> Result<()> {
+    let task = ServoTask::new(set);
+    let results = baseline::all(&task);
+    if json {
+        let fields: Vec<String> = results
+            .iter()
+            .map(|(k, v)| format!("\"{k}\":{v}"))
+            .collect();
+        println!(
+            "{{\"set\":\"{}\",\"poses\":{},{}}}",
+            set.name(),
+            task.starts().len(),
+            fields.join(",")
+        );
+    } else {
+        println!(
+            "baselines on the {} set ({} poses), e in mm²:",
+            set.name(),
+            task.starts().len()
+        );
+        for (k, v) in results {
+            println!("  {k:<20} {v}");
+        }
+    }
+    Ok(())
+}
+
+pub fn eval(path: &Path, set: PoseSet, json: bool) -> Result<()> {
+    let genome = load_genome(path)?;
+    if genome.inputs() != 10 || genome.outputs() != 3 {
+        bail!(
+            "{}: the servo task needs 10 inputs and 3 outputs, the genome has {} and {}",
+            path.display(),
+            genome.inputs(),
+            genome.outputs()
+        );
+    }
+    let task = ServoTask::new(set);
+    let eval = task.evaluate_genome(&genome)?;
+    let ys = *task.y_star();
+    let no_move = task.evaluate_normative(baseline::no_move).error;
+    let jacobian = task
+        .evaluate_normative(|o| baseline::jacobian(o, &ys))
+        .error;
+    let poses = task.starts().len();
+    let rms_mm = (eval.error / (4.0 * poses as f64)).sqrt();
+    if json {
+        println!(
+            "{{\"set\":\"{}\",\"error\":{},\"fitness\":{},\"rms_mm\":{},\"poses\":{},\"lost_marker_poses\":{},\"touch_poses\":{},\"ratio_no_move\":{},\"ratio_jacobian\":{}}}",
+            set.name(),
+            eval.error,
+            -eval.error,
+            rms_mm,
+            poses,
+            eval.lost_marker_poses,
+            eval.touch_poses,
+            eval.error / no_move,
+            eval.error / jacobian
+        );
+    } else {
+        println!(
+            "{} on the {} set ({poses} poses):",
+            path.display(),
+            set.name()
+        );
+        println!("  e(N)              {}", eval.error);
+        println!("  fitness           {}", -eval.error);
+        println!("  RMS marker error  {rms_mm:.4} mm");
+        println!("  lost a marker     {} poses", eval.lost_marker_poses);
+        println!("  touched object    {} poses", eval.touch_poses);
+        println!(
+            "  vs no move        {:.4} ({no_move})",
+            eval.error / no_move
+        );
+        println!(
+            "  vs Image Jacobian {:.4} ({jacobian})",
+            eval.error / jacobian
+        );
+    }
+    Ok(())
+}

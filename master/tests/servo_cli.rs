@@ -1,0 +1,97 @@
+//! `eant-master baseline` and `eant-master eval`, run as the built binary.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn master(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eant-master"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str, contents: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("eant-servo-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::write(&path, contents).expect("write");
+    path
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+#[test]
+fn baseline_json_reports_every_controller_exactly() {
+    let v = json(&master(&["baseline", "--json"]));
+    assert_eq!(v["set"], "test");
+    assert_eq!(v["poses"], 937);
+    assert_eq!(v["no_move"].as_f64(), Some(2721.771877864912));
+    assert_eq!(v["jacobian"].as_f64(), Some(1391.0102447676131));
+    for key in ["jacobian_current", "jacobian_true_depth", "jacobian_mean"] {
+        assert!(v[key].as_f64().is_some_and(f64::is_finite), "{key}");
+    }
+    let train = json(&master(&["baseline", "--json", "--set", "train"]));
+    assert_eq!(train["poses"], 2000);
+    assert_ne!(train["no_move"], v["no_move"]);
+}
+
+#[test]
+fn eval_reports_the_minimal_genome_as_the_no_move_controller() {
+    let minimal = master(&["genome", "minimal"]);
+    let file = scratch("minimal.json", &String::from_utf8(minimal.stdout).unwrap());
+    let v = json(&master(&["eval", file.to_str().unwrap(), "--json"]));
+    assert_eq!(v["error"].as_f64(), Some(2721.771877864912));
+    assert_eq!(v["fitness"].as_f64(), Some(-2721.771877864912));
+    assert_eq!(v["poses"], 937);
+    assert_eq!(v["lost_marker_poses"], 0);
+    assert_eq!(v["touch_poses"], 0);
+    assert_eq!(v["ratio_no_move"].as_f64(), Some(1.0));
+    let rms = (2721.771877864912f64 / (4.0 * 937.0)).sqrt();
+    assert_eq!(v["rms_mm"].as_f64(), Some(rms));
+    let text = master(&["eval", file.to_str().unwrap()]);
+    assert!(
+        String::from_utf8(text.stdout)
+            .unwrap()
+            .contains("e(N)              2721.771877864912")
+    );
+}
+
+#[test]
+fn eval_refuses_bad_input_with_one_line() {
+    let wrong_shape =
+        String::from_utf8(master(&["genome", "minimal", "--inputs", "9"]).stdout).unwrap();
+    let cases = [
+        (
+            scratch("shape.json", &wrong_shape),
+            "needs 10 inputs and 3 outputs",
+        ),
+        (
+            scratch("bad.json", "{\"format\": \"eant-genome/1\", "),
+            "not valid genome JSON",
+        ),
+        (
+            scratch(
+                "invalid.json",
+                &wrong_shape
+                    .replace("\"inputs\": 9", "\"inputs\": 10")
+                    .replace("\"outputs\": 3", "\"outputs\": 2"),
+            ),
+            "rule output-count",
+        ),
+        (PathBuf::from("/nonexistent/g.json"), "cannot read"),
+    ];
+    for (file, expected) in cases {
+        let out = master(&["eval", file.to_str().unwrap()]);
+        assert!(!out.status.success(), "{}", file.display());
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(expected), "{}: {err}", file.display());
+    }
+}
