@@ -2,8 +2,9 @@
 //! input vectors (the servo test set's size). Run with
 //! `cargo run --release -p eant-common --example network_bench`.
 
+mod support;
+
 use std::hint::black_box;
-use std::time::Instant;
 
 use eant_common::genome::Genome;
 use eant_common::network::{CompiledNetwork, Interpreter, Workspace};
@@ -12,19 +13,8 @@ use rand_chacha::ChaCha8Rng;
 
 const LANES: usize = 937;
 
-/// Median over `repeats` timings of `iters` calls, in ns per call.
-fn time_ns(repeats: usize, iters: usize, mut f: impl FnMut()) -> f64 {
-    let mut samples: Vec<f64> = (0..repeats)
-        .map(|_| {
-            let start = Instant::now();
-            for _ in 0..iters {
-                f();
-            }
-            start.elapsed().as_nanos() as f64 / iters as f64
-        })
-        .collect();
-    samples.sort_by(f64::total_cmp);
-    samples[repeats / 2]
+fn time_ns(repeats: usize, iters: usize, f: impl FnMut()) -> f64 {
+    support::median_seconds(repeats, iters, f) * 1e9
 }
 
 fn bench(name: &str, genome: &Genome, rng: &mut ChaCha8Rng) {

@@ -2,8 +2,9 @@
 //! normative path as the baseline. Run with
 //! `cargo run --release -p eant-common --example servo_bench`.
 
+mod support;
+
 use std::hint::black_box;
-use std::time::Instant;
 
 use eant_common::genome::Genome;
 use eant_common::servo::{PoseSet, ServoTask};
@@ -11,19 +12,8 @@ use eant_common::task::Task;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Median over `repeats` timings of `iters` calls, in µs per call.
-fn time_us(repeats: usize, iters: usize, mut f: impl FnMut()) -> f64 {
-    let mut samples: Vec<f64> = (0..repeats)
-        .map(|_| {
-            let start = Instant::now();
-            for _ in 0..iters {
-                f();
-            }
-            start.elapsed().as_secs_f64() * 1e6 / iters as f64
-        })
-        .collect();
-    samples.sort_by(f64::total_cmp);
-    samples[repeats / 2]
+fn time_us(repeats: usize, iters: usize, f: impl FnMut()) -> f64 {
+    support::median_seconds(repeats, iters, f) * 1e6
 }
 
 fn main() {

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use eant_common::genome::Genome;
 use eant_common::servo::{PoseSet, ServoTask, baseline};
 
@@ -42,16 +42,10 @@ pub fn baseline(set: PoseSet, json: bool) -> Result<()> {
 
 pub fn eval(path: &Path, set: PoseSet, json: bool) -> Result<()> {
     let genome = load_genome(path)?;
-    if genome.inputs() != 10 || genome.outputs() != 3 {
-        bail!(
-            "{}: the servo task needs 10 inputs and 3 outputs, the genome has {} and {}",
-            path.display(),
-            genome.inputs(),
-            genome.outputs()
-        );
-    }
     let task = ServoTask::new(set);
-    let eval = task.evaluate_genome(&genome)?;
+    let eval = task
+        .evaluate_genome(&genome)
+        .with_context(|| format!("{}", path.display()))?;
     let ys = *task.y_star();
     let no_move = task.evaluate_normative(baseline::no_move).error;
     let jacobian = task

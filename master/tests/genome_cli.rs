@@ -1,22 +1,8 @@
 //! The `eant-master genome` tools, run as the built binary.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod support;
 
-fn master(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_eant-master"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn scratch(name: &str, contents: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("eant-genome-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join(name);
-    std::fs::write(&path, contents).expect("write");
-    path
-}
+use support::{master, scratch};
 
 #[test]
 fn minimal_prints_a_genome_that_check_accepts() {

@@ -1,22 +1,11 @@
 //! `eant-master baseline` and `eant-master eval`, run as the built binary.
 
+mod support;
+
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn master(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_eant-master"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn scratch(name: &str, contents: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("eant-servo-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join(name);
-    std::fs::write(&path, contents).expect("write");
-    path
-}
+use support::{master, scratch};
 
 fn json(out: &Output) -> serde_json::Value {
     assert!(
@@ -70,7 +59,7 @@ fn eval_refuses_bad_input_with_one_line() {
     let cases = [
         (
             scratch("shape.json", &wrong_shape),
-            "needs 10 inputs and 3 outputs",
+            "needs a genome with 10 inputs and 3 outputs, not 9 and 3",
         ),
         (
             scratch("bad.json", "{\"format\": \"eant-genome/1\", "),

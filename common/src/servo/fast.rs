@@ -57,18 +57,17 @@ pub struct FastEvaluator<'t> {
 }
 
 impl<'t> FastEvaluator<'t> {
-    pub fn new(task: &'t ServoTask, genome: &Genome) -> Self {
+    pub fn new(task: &'t ServoTask, genome: &Genome) -> Result<Self, TaskError> {
         let network = CompiledNetwork::new(genome);
         let n = task.fast.poses.len();
         let mut workspace = Workspace::new(&network, n);
         // The inputs never change: loaded once per evaluator.
-        let loaded = workspace.set_inputs(&task.fast.inputs);
-        debug_assert!(loaded.is_ok(), "the task's tables fit its own shape");
-        FastEvaluator {
+        workspace.set_inputs(&task.fast.inputs)?;
+        Ok(FastEvaluator {
             workspace,
             network,
             task,
-        }
+        })
     }
 }
 

@@ -240,6 +240,6 @@ impl Task for ServoTask {
 
     fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
         self.check_shape(genome)?;
-        Ok(Box::new(FastEvaluator::new(self, genome)))
+        Ok(Box::new(FastEvaluator::new(self, genome)?))
     }
 }
