@@ -8,6 +8,7 @@ use std::hint::black_box;
 
 use eant_common::genome::Genome;
 use eant_common::network::{CompiledNetwork, Interpreter, Workspace};
+use eant_common::simd::Kernel;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -33,6 +34,11 @@ fn bench(name: &str, genome: &Genome, rng: &mut ChaCha8Rng) {
             .expect("shapes fit");
         black_box(net.output(&ws, 0));
     });
+    let portable = time_ns(15, 200, || {
+        net.evaluate_with(black_box(&weights), &mut ws, Kernel::Portable)
+            .expect("shapes fit");
+        black_box(net.output(&ws, 0));
+    });
     let rows: Vec<Vec<f64>> = (0..LANES)
         .map(|lane| {
             (0..genome.inputs())
@@ -47,10 +53,11 @@ fn bench(name: &str, genome: &Genome, rng: &mut ChaCha8Rng) {
         }
     });
     println!(
-        "{{\"genome\":\"{name}\",\"weights\":{},\"lanes\":{LANES},\"compiled_ns_per_vector\":{:.2},\"compiled_us_per_batch\":{:.2},\"interpreter_ns_per_vector\":{:.1},\"speedup\":{:.1}}}",
+        "{{\"genome\":\"{name}\",\"weights\":{},\"lanes\":{LANES},\"compiled_ns_per_vector\":{:.2},\"compiled_us_per_batch\":{:.2},\"portable_ns_per_vector\":{:.2},\"interpreter_ns_per_vector\":{:.1},\"speedup\":{:.1}}}",
         genome.weight_count(),
         compiled / LANES as f64,
         compiled / 1e3,
+        portable / LANES as f64,
         interpreted / LANES as f64,
         interpreted / compiled
     );

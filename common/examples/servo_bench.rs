@@ -7,8 +7,9 @@ mod support;
 use std::hint::black_box;
 
 use eant_common::genome::Genome;
-use eant_common::servo::{PoseSet, ServoTask};
-use eant_common::task::Task;
+use eant_common::servo::{FastEvaluator, PoseSet, ServoTask};
+use eant_common::simd::Kernel;
+use eant_common::task::Evaluator;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -30,9 +31,15 @@ fn main() {
             .map(|_| rng.random_range(-0.1..0.1))
             .collect();
         let genome = genome.with_weights(&w).expect("weights fit");
-        let mut fast = task.evaluator(&genome).expect("shape fits");
+        let mut fast = FastEvaluator::new(&task, &genome).expect("shape fits");
         let fast_us = time_us(15, 300, || {
             black_box(fast.error(black_box(&w)).expect("finite"));
+        });
+        let mut portable = FastEvaluator::new(&task, &genome)
+            .expect("shape fits")
+            .with_kernel(Kernel::Portable);
+        let portable_us = time_us(15, 300, || {
+            black_box(portable.error(black_box(&w)).expect("finite"));
         });
         let normative_us = time_us(5, 10, || {
             black_box(
@@ -41,8 +48,9 @@ fn main() {
             );
         });
         println!(
-            "{{\"genome\":\"{name}\",\"weights\":{},\"poses\":937,\"fast_us_per_eval\":{fast_us:.2},\"evals_per_second\":{:.0},\"normative_us_per_eval\":{normative_us:.1},\"speedup\":{:.1}}}",
+            "{{\"genome\":\"{name}\",\"weights\":{},\"poses\":937,\"avx2\":{},\"fast_us_per_eval\":{fast_us:.2},\"evals_per_second\":{:.0},\"portable_us_per_eval\":{portable_us:.2},\"normative_us_per_eval\":{normative_us:.1},\"speedup\":{:.1}}}",
             genome.weight_count(),
+            eant_common::simd::has_avx2(),
             1e6 / fast_us,
             normative_us / fast_us
         );

@@ -4,4 +4,5 @@
 pub mod genome;
 pub mod network;
 pub mod servo;
+pub mod simd;
 pub mod task;

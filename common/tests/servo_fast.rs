@@ -1,8 +1,9 @@
 //! The fast fitness evaluator against the normative path.
 
 use eant_common::genome::{Genome, MutationOp, MutationSettings};
-use eant_common::servo::{PoseSet, ServoTask, baseline};
-use eant_common::task::{Task, TaskError};
+use eant_common::servo::{FastEvaluator, PoseSet, ServoTask, baseline};
+use eant_common::simd::Kernel;
+use eant_common::task::{Evaluator, Task, TaskError};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -15,6 +16,10 @@ fn minimal_genome_with_zero_weights_is_exactly_the_no_move_error() {
     assert_eq!(task.evaluate_genome(&g).unwrap().error, no_move);
     let mut fast = task.evaluator(&g).unwrap();
     assert_eq!(fast.error(&g.weights()).unwrap(), no_move);
+    let mut portable = FastEvaluator::new(&task, &g)
+        .unwrap()
+        .with_kernel(Kernel::Portable);
+    assert_eq!(portable.error(&g.weights()).unwrap(), no_move);
 }
 
 #[test]
@@ -45,6 +50,16 @@ fn fast_path_matches_the_normative_path_on_random_genomes() {
         g.set_weights(&w).unwrap();
         let normative = task.evaluate_genome(&g).unwrap();
         let fast = task.evaluator(&g).unwrap().error(&w).unwrap();
+        let portable = FastEvaluator::new(&task, &g)
+            .unwrap()
+            .with_kernel(Kernel::Portable)
+            .error(&w)
+            .unwrap();
+        assert_eq!(
+            fast.to_bits(),
+            portable.to_bits(),
+            "case {case}: kernels differ"
+        );
         let rel = (fast - normative.error).abs() / normative.error.abs().max(1e-300);
         assert!(
             rel <= 1e-9,
@@ -102,7 +117,12 @@ fn fingerprint_is_stable_and_tells_the_sets_apart() {
     let test = ServoTask::new(PoseSet::Test);
     let again = ServoTask::new(PoseSet::Test);
     assert_eq!(test.fingerprint(), again.fingerprint());
-    assert_eq!(test.fingerprint().len(), 16);
+    // Pinned literals: a change here means workers built before it simulate another task.
+    assert_eq!(test.fingerprint(), "f26ca46d263b0c2d");
+    assert_eq!(
+        ServoTask::new(PoseSet::Train).fingerprint(),
+        "c2462ccc880f36e3"
+    );
     assert_ne!(
         test.fingerprint(),
         ServoTask::new(PoseSet::Train).fingerprint()

@@ -4,6 +4,7 @@
 
 use eant_common::genome::{Gene, Genome, MutationOp, MutationSettings};
 use eant_common::network::{CompiledNetwork, Interpreter, Workspace};
+use eant_common::simd::Kernel;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -59,13 +60,24 @@ fn assert_compiled_agrees(g: &Genome, batches: &[Vec<f64>], case: u64) {
     let expected = interpreted(g, batches);
     let net = CompiledNetwork::new(g);
     let mut ws = Workspace::new(&net, LANES);
+    let mut portable_ws = Workspace::new(&net, LANES);
     let params = g.weights();
     for (step, batch) in batches.iter().enumerate() {
         ws.set_inputs(batch).unwrap();
+        // The portable kernel on its own state, which must give the same bits.
+        portable_ws.set_inputs(batch).unwrap();
+        net.evaluate_with(&params, &mut portable_ws, Kernel::Portable)
+            .unwrap();
         net.evaluate(&params, &mut ws).unwrap();
         for (lane, lane_expected) in expected[step].iter().enumerate() {
             for (o, &b) in lane_expected.iter().enumerate() {
                 let a = net.output(&ws, o)[lane];
+                let portable = net.output(&portable_ws, o)[lane];
+                assert_eq!(
+                    a.to_bits(),
+                    portable.to_bits(),
+                    "case {case}: kernels differ"
+                );
                 let tolerance = 1e-12 * a.abs().max(b.abs());
                 assert!(
                     (a - b).abs() <= tolerance,

@@ -10,6 +10,7 @@
 
 use super::NetworkError;
 use crate::genome::{Activation, Gene, Genome};
+use crate::simd::Kernel;
 
 /// Where a connection reads from: a row of the workspace's value buffer, laid out as
 /// `[inputs | a row of ones (bias) | previous step's neurons | this step's neurons]`, so
@@ -198,6 +199,16 @@ impl CompiledNetwork {
     /// Evaluates one step for every lane of the batch loaded by
     /// [`Workspace::set_inputs`]. Read the results with [`CompiledNetwork::output`].
     pub fn evaluate(&self, params: &[f64], ws: &mut Workspace) -> Result<(), NetworkError> {
+        self.evaluate_with(params, ws, Kernel::Auto)
+    }
+
+    /// [`evaluate`](Self::evaluate) on a chosen kernel; every kernel gives the same bits.
+    pub fn evaluate_with(
+        &self,
+        params: &[f64],
+        ws: &mut Workspace,
+        kernel: Kernel,
+    ) -> Result<(), NetworkError> {
         let lanes = ws.lanes;
         if ws.neurons != self.neurons.len()
             || ws.inputs != self.inputs
@@ -224,30 +235,80 @@ impl CompiledNetwork {
         let Workspace {
             values, weights, ..
         } = ws;
-        for (slot, op) in self.neurons.iter().enumerate() {
-            // Every source row lies above this neuron's row, in `done`.
-            let (done, rest) = values.split_at_mut((base + slot) * lanes);
-            let out = &mut rest[..lanes];
-            let range = op.connections.start as usize..op.connections.end as usize;
-            // Summed from 0.0 over the connections in genome order, as the interpreter does.
-            out.fill(0.0);
-            for (conn, &w) in self.connections[range.clone()].iter().zip(&weights[range]) {
-                let x = &done[conn.row as usize * lanes..][..lanes];
-                for (acc, &x) in out.iter_mut().zip(x) {
-                    *acc += x * w;
-                }
-            }
-            match op.activation {
-                Activation::Linear => {}
-                a => out.iter_mut().for_each(|v| *v = a.apply(*v)),
-            }
-        }
+        self.run_neurons(values, weights, lanes, base, kernel);
         if self.recurrent {
             let n = self.neurons.len() * lanes;
             let (above, current) = values.split_at_mut(base * lanes);
             above[(self.inputs + 1) * lanes..][..n].copy_from_slice(&current[..n]);
         }
         Ok(())
+    }
+
+    /// Computes every neuron's row, on the fastest kernel this CPU has unless told otherwise.
+    /// The kernels do the same IEEE operations in the same order (wider registers, never
+    /// fused multiply-adds), so they give the same bits.
+    fn run_neurons(
+        &self,
+        values: &mut [f64],
+        weights: &[f64],
+        lanes: usize,
+        base: usize,
+        kernel: Kernel,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if kernel == Kernel::Auto && crate::simd::has_avx2() {
+            // SAFETY: the CPU supports AVX2, as checked just above.
+            return unsafe { self.run_neurons_avx2(values, weights, lanes, base) };
+        }
+        let _ = kernel;
+        self.run_neurons_portable(values, weights, lanes, base);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_neurons_avx2(&self, values: &mut [f64], weights: &[f64], lanes: usize, base: usize) {
+        self.run_neurons_portable(values, weights, lanes, base);
+    }
+
+    #[inline(always)]
+    fn run_neurons_portable(&self, values: &mut [f64], weights: &[f64], lanes: usize, base: usize) {
+        for (slot, op) in self.neurons.iter().enumerate() {
+            // Every source row lies above this neuron's row, in `done`.
+            let (done, rest) = values.split_at_mut((base + slot) * lanes);
+            let out = &mut rest[..lanes];
+            let range = op.connections.start as usize..op.connections.end as usize;
+            // Summed from 0.0 over the connections in genome order, as the interpreter
+            // does; up to GROUP connections per pass over the lanes, so the partial sums
+            // make one round trip through memory per group instead of one per connection.
+            let connections = &self.connections[range.clone()];
+            let mut fresh = true;
+            for (c, w) in connections.chunks(GROUP).zip(weights[range].chunks(GROUP)) {
+                let row = |k: usize| &done[c[k].row as usize * lanes..][..lanes];
+                macro_rules! pass {
+                ($($k:literal)+) => {
+                    accumulate(out, [$(row($k)),+], [$(w[$k]),+], fresh)
+                };
+            }
+                match w.len() {
+                    8 => pass!(0 1 2 3 4 5 6 7),
+                    7 => pass!(0 1 2 3 4 5 6),
+                    6 => pass!(0 1 2 3 4 5),
+                    5 => pass!(0 1 2 3 4),
+                    4 => pass!(0 1 2 3),
+                    3 => pass!(0 1 2),
+                    2 => pass!(0 1),
+                    _ => pass!(0),
+                }
+                fresh = false;
+            }
+            if fresh {
+                out.fill(0.0);
+            }
+            match op.activation {
+                Activation::Linear => {}
+                a => out.iter_mut().for_each(|v| *v = a.apply(*v)),
+            }
+        }
     }
 
     /// Output `o` of the last [`evaluate`](Self::evaluate), one value per lane.
@@ -269,6 +330,34 @@ impl CompiledNetwork {
         Ok((0..self.outputs())
             .map(|o| self.output(&ws, o)[0])
             .collect())
+    }
+}
+
+/// Connections summed per pass over the lanes.
+const GROUP: usize = 8;
+
+/// `out[l] = (((start + x₀[l]·w₀) + x₁[l]·w₁) + …)`, where `start` is 0.0 for the first
+/// connections of a neuron and the partial sum so far otherwise.
+#[inline(always)]
+fn accumulate<const K: usize>(out: &mut [f64], xs: [&[f64]; K], ws: [f64; K], fresh: bool) {
+    let n = out.len();
+    let xs = xs.map(|x| &x[..n]);
+    if fresh {
+        for (l, o) in out.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for k in 0..K {
+                acc += xs[k][l] * ws[k];
+            }
+            *o = acc;
+        }
+    } else {
+        for (l, o) in out.iter_mut().enumerate() {
+            let mut acc = *o;
+            for k in 0..K {
+                acc += xs[k][l] * ws[k];
+            }
+            *o = acc;
+        }
     }
 }
 

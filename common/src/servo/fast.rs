@@ -2,32 +2,35 @@
 //! once per task; per evaluation the compiled network runs over all poses at once, and
 //! each pose is scored in the camera frame: since R' = R, the markers after the move are
 //! X_c' = X_c − m (vs_spec, "Fast evaluation"). Agrees with the normative path to 1e-9.
+//!
+//! Tables are stored per quantity across poses (structure of arrays) and each marker is
+//! one straight loop over the poses, which the compiler vectorises.
 
-use super::{D_TOUCH, F, HALF_H, HALF_W, OUTPUT_SCALE, P_INV, P_TOUCH, ServoTask, Z_STAR, sim};
+use super::{
+    D_TOUCH, F, HALF_H, HALF_W, MARKERS, OUTPUT_SCALE, OUTPUTS, P_INV, P_TOUCH, ServoTask,
+    StartPose, Z_STAR, sim,
+};
 use crate::genome::Genome;
 use crate::network::{CompiledNetwork, Workspace};
+use crate::simd::Kernel;
 use crate::task::{Evaluator, TaskError, check_finite};
 
-/// What each pose contributes, precomputed.
-#[derive(Clone, Debug)]
-pub(super) struct PoseConstants {
-    /// Marker j in the start camera frame.
-    x_c: [[f64; 3]; 4],
-    /// c[2] and R's last row: the touch test needs c'[2] = c[2] + R[2]·m.
-    c_z: f64,
-    r_z: [f64; 3],
-}
-
-/// The per-task tables of the fast path.
+/// The per-task tables of the fast path, one entry per pose in each vector.
 #[derive(Clone, Debug)]
 pub(super) struct FastTables {
     /// Input-major network inputs: `inputs[k * poses + i]`.
     inputs: Vec<f64>,
-    poses: Vec<PoseConstants>,
+    /// `x_c[j][k][i]`: component k of marker j in pose i's start camera frame.
+    x_c: [[Vec<f64>; 3]; 4],
+    /// c[2] and R's last row: the touch test needs c'[2] = c[2] + R[2]·m.
+    c_z: Vec<f64>,
+    r_z: [Vec<f64>; 3],
+    /// Each pose's error without a move, from the normative path.
+    start_errors: Vec<f64>,
 }
 
 impl FastTables {
-    pub(super) fn new(starts: &[super::StartPose]) -> Self {
+    pub(super) fn new(starts: &[StartPose], y_star: &[[f64; 2]; 4]) -> Self {
         let n = starts.len();
         let mut inputs = vec![0.0; super::INPUTS * n];
         for (i, s) in starts.iter().enumerate() {
@@ -35,17 +38,22 @@ impl FastTables {
                 inputs[k * n + i] = x;
             }
         }
-        let poses = starts
+        let cameras: Vec<[[f64; 3]; 4]> = starts
             .iter()
-            .map(|s| PoseConstants {
-                x_c: std::array::from_fn(|j| {
-                    sim::to_camera(&s.pose.c, &s.pose.r, &super::MARKERS[j])
-                }),
-                c_z: s.pose.c[2],
-                r_z: s.pose.r[2],
-            })
+            .map(|s| std::array::from_fn(|j| sim::to_camera(&s.pose.c, &s.pose.r, &MARKERS[j])))
             .collect();
-        FastTables { inputs, poses }
+        FastTables {
+            inputs,
+            x_c: std::array::from_fn(|j| {
+                std::array::from_fn(|k| cameras.iter().map(|c| c[j][k]).collect())
+            }),
+            c_z: starts.iter().map(|s| s.pose.c[2]).collect(),
+            r_z: std::array::from_fn(|k| starts.iter().map(|s| s.pose.r[2][k]).collect()),
+            start_errors: starts
+                .iter()
+                .map(|s| sim::pose_error(&s.pose.c, &s.pose.r, y_star).error)
+                .collect(),
+        }
     }
 }
 
@@ -54,12 +62,16 @@ pub struct FastEvaluator<'t> {
     task: &'t ServoTask,
     network: CompiledNetwork,
     workspace: Workspace,
+    /// The moves in mm, per axis across poses.
+    moves: [Vec<f64>; OUTPUTS],
+    pose_errors: Vec<f64>,
+    kernel: Kernel,
 }
 
 impl<'t> FastEvaluator<'t> {
     pub fn new(task: &'t ServoTask, genome: &Genome) -> Result<Self, TaskError> {
         let network = CompiledNetwork::new(genome);
-        let n = task.fast.poses.len();
+        let n = task.fast.c_z.len();
         let mut workspace = Workspace::new(&network, n);
         // The inputs never change: loaded once per evaluator.
         workspace.set_inputs(&task.fast.inputs)?;
@@ -67,7 +79,16 @@ impl<'t> FastEvaluator<'t> {
             workspace,
             network,
             task,
+            moves: std::array::from_fn(|_| vec![0.0; n]),
+            pose_errors: vec![0.0; n],
+            kernel: Kernel::Auto,
         })
+    }
+
+    /// The same evaluator on a chosen kernel (for tests and benchmarks: all give the same bits).
+    pub fn with_kernel(mut self, kernel: Kernel) -> Self {
+        self.kernel = kernel;
+        self
     }
 }
 
@@ -81,33 +102,102 @@ impl Evaluator for FastEvaluator<'_> {
         let tables = &self.task.fast;
         // Each pose is a fresh one-step episode.
         self.workspace.reset();
-        self.network.evaluate(params, &mut self.workspace)?;
-        let ys = self.task.y_star;
-        let outputs = [0, 1, 2].map(|o| self.network.output(&self.workspace, o));
-        // The spec's operation order where it costs little (the division form of the
-        // projection, the sequential sum), so that a zero move reproduces the normative
-        // error exactly.
-        let mut total = 0.0;
-        for (i, pose) in tables.poses.iter().enumerate() {
-            let m = [
-                OUTPUT_SCALE * outputs[0][i],
-                OUTPUT_SCALE * outputs[1][i],
-                OUTPUT_SCALE * outputs[2][i],
-            ];
-            let mut error = 0.0;
-            for (x_c, y_star) in pose.x_c.iter().zip(&ys) {
-                let (x, y, z) = (x_c[0] - m[0], x_c[1] - m[1], x_c[2] - m[2]);
-                let (u, v) = ((F * x) / z, (F * y) / z);
-                let visible = z > 0.0 && u.abs() <= HALF_W && v.abs() <= HALF_H;
-                let (du, dv) = (y_star[0] - u, y_star[1] - v);
-                error += if visible { du * du + dv * dv } else { P_INV };
+        self.network
+            .evaluate_with(params, &mut self.workspace, self.kernel)?;
+        for (axis, moves) in self.moves.iter_mut().enumerate() {
+            let outputs = self.network.output(&self.workspace, axis);
+            for (m, &o) in moves.iter_mut().zip(outputs) {
+                *m = OUTPUT_SCALE * o;
             }
-            let c_z = pose.c_z + (pose.r_z[0] * m[0] + pose.r_z[1] * m[1] + pose.r_z[2] * m[2]);
-            if Z_STAR - c_z < D_TOUCH {
-                error += P_TOUCH;
-            }
-            total += error;
         }
-        Ok(total)
+        Ok(score_poses(
+            tables,
+            &self.task.y_star,
+            &self.moves,
+            &mut self.pose_errors,
+            self.kernel,
+        ))
     }
+}
+
+/// e(N) from the moves, on the fastest kernel this CPU has unless told otherwise; every
+/// kernel gives the same bits (see `crate::simd`).
+fn score_poses(
+    tables: &FastTables,
+    y_star: &[[f64; 2]; 4],
+    moves: &[Vec<f64>; OUTPUTS],
+    errors: &mut [f64],
+    kernel: Kernel,
+) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Auto && crate::simd::has_avx2() {
+        // SAFETY: the CPU supports AVX2, as checked just above.
+        return unsafe { score_poses_avx2(tables, y_star, moves, errors) };
+    }
+    let _ = kernel;
+    score_poses_portable(tables, y_star, moves, errors)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn score_poses_avx2(
+    tables: &FastTables,
+    y_star: &[[f64; 2]; 4],
+    moves: &[Vec<f64>; OUTPUTS],
+    errors: &mut [f64],
+) -> f64 {
+    score_poses_portable(tables, y_star, moves, errors)
+}
+
+#[inline(always)]
+fn score_poses_portable(
+    tables: &FastTables,
+    y_star: &[[f64; 2]; 4],
+    moves: &[Vec<f64>; OUTPUTS],
+    errors: &mut [f64],
+) -> f64 {
+    let n = errors.len();
+    let [m_x, m_y, m_z] = [&moves[0][..n], &moves[1][..n], &moves[2][..n]];
+    // Markers are added in order from 0.0 and the poses summed in order, as the spec
+    // does; with the precomputed start errors below, a zero move reproduces the
+    // normative error exactly.
+    errors.fill(0.0);
+    for (x_c, y_star) in tables.x_c.iter().zip(y_star) {
+        let [xs, ys, zs] = [&x_c[0][..n], &x_c[1][..n], &x_c[2][..n]];
+        for i in 0..n {
+            let (x, y, z) = (xs[i] - m_x[i], ys[i] - m_y[i], zs[i] - m_z[i]);
+            // One division per marker instead of the spec's two: within 1e-15 relative.
+            let inverse_z = 1.0 / z;
+            let (u, v) = ((F * x) * inverse_z, (F * y) * inverse_z);
+            let visible = (z > 0.0) & (u.abs() <= HALF_W) & (v.abs() <= HALF_H);
+            let (du, dv) = (y_star[0] - u, y_star[1] - v);
+            errors[i] += select(visible, du * du + dv * dv, P_INV);
+        }
+    }
+    let start_errors = &tables.start_errors[..n];
+    let (c_z, [r0, r1, r2]) = (
+        &tables.c_z[..n],
+        [
+            &tables.r_z[0][..n],
+            &tables.r_z[1][..n],
+            &tables.r_z[2][..n],
+        ],
+    );
+    for i in 0..n {
+        let c_z_after = c_z[i] + (r0[i] * m_x[i] + r1[i] * m_y[i] + r2[i] * m_z[i]);
+        // Adding 0.0 to a pose error (never −0.0) leaves it unchanged.
+        errors[i] += select(Z_STAR - c_z_after < D_TOUCH, P_TOUCH, 0.0);
+        // A pose that does not move keeps its start image, whose error is known exactly.
+        let still = (m_x[i] == 0.0) & (m_y[i] == 0.0) & (m_z[i] == 0.0);
+        errors[i] = select(still, start_errors[i], errors[i]);
+    }
+    errors.iter().fold(0.0, |total, &e| total + e)
+}
+
+/// `if condition { a } else { b }` through bit masks: exact, and free of branches, so the
+/// pose loops vectorise even on SSE2, which has no blend instruction.
+#[inline(always)]
+fn select(condition: bool, a: f64, b: f64) -> f64 {
+    let mask = (condition as u64).wrapping_neg();
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
 }

@@ -118,7 +118,7 @@ impl ServoTask {
         ServoTask {
             set,
             y_star,
-            fast: fast::FastTables::new(&starts),
+            fast: fast::FastTables::new(&starts, &y_star),
             starts,
             fingerprint,
         }
