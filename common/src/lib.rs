@@ -3,6 +3,7 @@
 
 pub mod genome;
 pub mod network;
+pub mod optim;
 pub mod servo;
 pub mod simd;
 pub mod task;

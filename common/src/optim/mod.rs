@@ -1,0 +1,297 @@
+//! Ask/tell optimisers for the exploitation loop: CMA-ES (the paper's method, with optional
+//! IPOP restarts) and the original EANT's self-adaptive evolution strategy. As in argmin,
+//! the optimiser holds state and does one step per `tell`; the driver (`minimise`, or a
+//! worker that evaluates candidates elsewhere) stays outside. Lower fitness is better.
+
+pub mod cmaes;
+pub mod es;
+pub mod ipop;
+mod normal;
+mod rng_state;
+pub mod testfn;
+
+pub use cmaes::{Cmaes, CmaesSettings, CmaesSnapshot};
+pub use es::{EsSettings, SelfAdaptiveEs};
+pub use ipop::{Ipop, IpopSettings};
+pub use rng_state::RngState;
+
+use serde::{Deserialize, Serialize};
+
+/// Why an optimisation stopped; each criterion has its own name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// The next iteration would exceed the evaluation budget.
+    MaxFevals,
+    MaxIterations,
+    /// An evaluated point reached the target fitness.
+    TargetF,
+    /// The best fitness of the recent iterations, and the current one's spread, are flat.
+    TolFun,
+    /// Every coordinate's step size and evolution path are below `tol_x`.
+    TolX,
+    /// The step size σ·√max(diag C) shrank below `sigma_collapse`·σ₀.
+    SigmaCollapse,
+    /// The condition number of C exceeds `max_condition`.
+    ConditionCov,
+    /// A step of 0.1 standard deviations along a principal axis leaves the mean unchanged.
+    NoEffectAxis,
+    /// A step of 0.2 standard deviations in a coordinate leaves the mean unchanged.
+    NoEffectCoord,
+}
+
+impl Termination {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::MaxFevals => "max_fevals",
+            Self::MaxIterations => "max_iterations",
+            Self::TargetF => "target_f",
+            Self::TolFun => "tol_fun",
+            Self::TolX => "tol_x",
+            Self::SigmaCollapse => "sigma_collapse",
+            Self::ConditionCov => "condition_cov",
+            Self::NoEffectAxis => "no_effect_axis",
+            Self::NoEffectCoord => "no_effect_coord",
+        }
+    }
+}
+
+impl std::fmt::Display for Termination {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What an optimiser refuses.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum OptimError {
+    #[error("invalid setting {name}: {reason}")]
+    Setting { name: &'static str, reason: String },
+    #[error("the start point must have at least one coordinate")]
+    EmptyStart,
+    #[error("coordinate {index} of the start point is not finite")]
+    NonFiniteStart { index: usize },
+    #[error("tell expects {expected} fitness values, one per asked candidate, got {found}")]
+    FitnessCount { expected: usize, found: usize },
+    #[error("fitness {index} is {value}, not a finite number")]
+    NonFiniteFitness { index: usize, value: f64 },
+    #[error("tell was called without a preceding ask")]
+    TellWithoutAsk,
+    #[error("the optimiser has stopped ({0}); it asks no more candidates")]
+    Stopped(Termination),
+    #[error("a snapshot is taken between iterations, not while asked candidates await tell")]
+    PendingAsk,
+    #[error("corrupt optimiser snapshot: {0}")]
+    CorruptSnapshot(String),
+}
+
+/// The candidates of one iteration: `len()` points of `dim()` coordinates, in one buffer
+/// reused across iterations.
+#[derive(Clone, Debug, Default)]
+pub struct Candidates {
+    dim: usize,
+    points: Vec<f64>,
+}
+
+impl Candidates {
+    fn new(dim: usize, count: usize) -> Self {
+        Self {
+            dim,
+            points: vec![0.0; dim * count],
+        }
+    }
+
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    pub fn len(&self) -> usize {
+        self.points.len() / self.dim.max(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    pub fn get(&self, k: usize) -> &[f64] {
+        &self.points[k * self.dim..][..self.dim]
+    }
+
+    fn get_mut(&mut self, k: usize) -> &mut [f64] {
+        &mut self.points[k * self.dim..][..self.dim]
+    }
+
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = &[f64]> {
+        self.points.chunks_exact(self.dim)
+    }
+}
+
+/// The best point evaluated so far and its fitness.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Best {
+    pub x: Vec<f64>,
+    pub f: f64,
+}
+
+impl Best {
+    /// Keeps the first of equal fitnesses, so the result does not depend on tie order.
+    fn offer(best: &mut Option<Best>, candidates: &Candidates, fitness: &[f64]) {
+        for (k, &f) in fitness.iter().enumerate() {
+            if best.as_ref().is_none_or(|b| f < b.f) {
+                *best = Some(Best {
+                    x: candidates.get(k).to_vec(),
+                    f,
+                });
+            }
+        }
+    }
+}
+
+/// One step at a time: `ask` for candidates, evaluate them anywhere, `tell` their fitness.
+pub trait Optimizer {
+    fn dim(&self) -> usize;
+    /// The next iteration's candidates. Fails once the optimiser has stopped.
+    fn ask(&mut self) -> Result<&Candidates, OptimError>;
+    /// The fitness of each asked candidate, in order; one iteration of the update.
+    fn tell(&mut self, fitness: &[f64]) -> Result<(), OptimError>;
+    /// Why the optimiser stopped, once it has.
+    fn stopped(&self) -> Option<Termination>;
+    fn best(&self) -> Option<&Best>;
+    fn fevals(&self) -> u64;
+    fn iterations(&self) -> u64;
+}
+
+/// Checks a `tell` before any state changes.
+fn check_fitness(fitness: &[f64], expected: usize) -> Result<(), OptimError> {
+    if fitness.len() != expected {
+        return Err(OptimError::FitnessCount {
+            expected,
+            found: fitness.len(),
+        });
+    }
+    match fitness.iter().position(|f| !f.is_finite()) {
+        Some(index) => Err(OptimError::NonFiniteFitness {
+            index,
+            value: fitness[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Checks a start point and step size.
+fn check_start(x0: &[f64], sigma0: f64) -> Result<(), OptimError> {
+    if x0.is_empty() {
+        return Err(OptimError::EmptyStart);
+    }
+    if let Some(index) = x0.iter().position(|x| !x.is_finite()) {
+        return Err(OptimError::NonFiniteStart { index });
+    }
+    positive("sigma0", sigma0)
+}
+
+fn positive(name: &'static str, value: f64) -> Result<(), OptimError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(OptimError::Setting {
+            name,
+            reason: format!("must be a positive finite number, not {value}"),
+        })
+    }
+}
+
+/// Ranks `fitness` best first; equal values keep their candidate order.
+fn ranking(fitness: &[f64], order: &mut Vec<usize>) {
+    order.clear();
+    order.extend(0..fitness.len());
+    order.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
+}
+
+/// The result of a finished optimisation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    pub x: Vec<f64>,
+    pub f: f64,
+    pub fevals: u64,
+    pub iterations: u64,
+    pub termination: Termination,
+}
+
+/// Why `minimise` could not finish.
+#[derive(Debug, thiserror::Error)]
+pub enum MinimiseError<E> {
+    #[error(transparent)]
+    Optim(#[from] OptimError),
+    #[error("the objective failed: {0}")]
+    Objective(E),
+}
+
+/// Runs `optimizer` to its termination, evaluating candidates in order with `objective`.
+pub fn minimise<O, E>(
+    optimizer: &mut O,
+    mut objective: impl FnMut(&[f64]) -> Result<f64, E>,
+) -> Result<Outcome, MinimiseError<E>>
+where
+    O: Optimizer + ?Sized,
+{
+    let mut fitness = Vec::new();
+    while optimizer.stopped().is_none() {
+        fitness.clear();
+        for x in optimizer.ask()?.iter() {
+            fitness.push(objective(x).map_err(MinimiseError::Objective)?);
+        }
+        optimizer.tell(&fitness)?;
+    }
+    let termination = optimizer
+        .stopped()
+        .expect("the loop ends only once stopped");
+    let best = optimizer
+        .best()
+        .expect("an optimiser stops only after evaluating candidates");
+    Ok(Outcome {
+        x: best.x.clone(),
+        f: best.f,
+        fevals: optimizer.fevals(),
+        iterations: optimizer.iterations(),
+        termination,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranking_is_stable_on_ties() {
+        let mut order = Vec::new();
+        ranking(&[3.0, 1.0, 3.0, 1.0, 0.5], &mut order);
+        assert_eq!(order, [4, 1, 3, 0, 2]);
+    }
+
+    #[test]
+    fn bad_fitness_is_named() {
+        assert_eq!(
+            check_fitness(&[1.0, 2.0], 3),
+            Err(OptimError::FitnessCount {
+                expected: 3,
+                found: 2
+            })
+        );
+        let err = check_fitness(&[1.0, f64::NAN], 2).unwrap_err();
+        assert!(matches!(err, OptimError::NonFiniteFitness { index: 1, .. }));
+        assert_eq!(check_fitness(&[1.0, -2.0], 2), Ok(()));
+    }
+
+    #[test]
+    fn bad_starts_are_named() {
+        assert_eq!(check_start(&[], 1.0), Err(OptimError::EmptyStart));
+        assert_eq!(
+            check_start(&[0.0, f64::INFINITY], 1.0),
+            Err(OptimError::NonFiniteStart { index: 1 })
+        );
+        assert!(matches!(
+            check_start(&[0.0], 0.0),
+            Err(OptimError::Setting { name: "sigma0", .. })
+        ));
+    }
+}
