@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::normal::fill_standard_normal;
 use super::{
-    Best, Candidates, OptimError, Optimizer, Termination, check_fitness, check_start, positive,
-    ranking,
+    Best, Candidates, Limits, OptimError, Optimizer, Termination, check_fitness, check_start,
+    positive, ranking,
 };
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -143,18 +143,17 @@ impl SelfAdaptiveEs {
     }
 
     fn termination(&self) -> Option<Termination> {
-        let s = &self.settings;
-        if let (Some(target), Some(best)) = (s.target_f, &self.best)
-            && best.f <= target
-        {
-            return Some(Termination::TargetF);
-        }
-        if s.max_fevals
-            .is_some_and(|max| self.fevals + self.lambda as u64 > max)
-        {
-            return Some(Termination::MaxFevals);
-        }
-        (self.iterations >= s.generations).then_some(Termination::MaxIterations)
+        let limits = Limits {
+            target_f: self.settings.target_f,
+            max_fevals: self.settings.max_fevals,
+            max_iterations: Some(self.settings.generations),
+        };
+        limits.reached(
+            self.best.as_ref(),
+            self.fevals,
+            self.lambda,
+            self.iterations,
+        )
     }
 }
 

@@ -178,6 +178,41 @@ fn check_fitness(fitness: &[f64], expected: usize) -> Result<(), OptimError> {
     }
 }
 
+/// The stop criteria every optimiser shares, in their order of precedence: the target,
+/// then the evaluation budget (never exceeded: stop before an iteration of `lambda` more
+/// would pass it), then the iteration count.
+struct Limits {
+    target_f: Option<f64>,
+    max_fevals: Option<u64>,
+    max_iterations: Option<u64>,
+}
+
+impl Limits {
+    fn reached(
+        &self,
+        best: Option<&Best>,
+        fevals: u64,
+        lambda: usize,
+        iterations: u64,
+    ) -> Option<Termination> {
+        if let (Some(target), Some(best)) = (self.target_f, best)
+            && best.f <= target
+        {
+            return Some(Termination::TargetF);
+        }
+        if self
+            .max_fevals
+            .is_some_and(|max| fevals + lambda as u64 > max)
+        {
+            return Some(Termination::MaxFevals);
+        }
+        if self.max_iterations.is_some_and(|max| iterations >= max) {
+            return Some(Termination::MaxIterations);
+        }
+        None
+    }
+}
+
 /// Checks a start point and step size.
 fn check_start(x0: &[f64], sigma0: f64) -> Result<(), OptimError> {
     if x0.is_empty() {

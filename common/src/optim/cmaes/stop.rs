@@ -2,7 +2,7 @@
 //! hold at once the same one is always reported.
 
 use super::Cmaes;
-use crate::optim::Termination;
+use crate::optim::{Limits, Termination};
 
 fn spread(values: impl Iterator<Item = f64>) -> f64 {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
@@ -16,19 +16,16 @@ impl Cmaes {
         let s = &self.settings;
         let n = self.params.n;
         let diag = |i: usize| self.cov[i * n + i];
-        let best = self.best.as_ref().map(|b| b.f);
-        if let (Some(target), Some(best)) = (s.target_f, best)
-            && best <= target
+        let limits = Limits {
+            target_f: s.target_f,
+            max_fevals: s.max_fevals,
+            max_iterations: s.max_iterations,
+        };
+        let lambda = self.params.lambda;
+        if let Some(reason) =
+            limits.reached(self.best.as_ref(), self.fevals, lambda, self.iterations)
         {
-            return Some(Termination::TargetF);
-        }
-        if s.max_fevals
-            .is_some_and(|max| self.fevals + self.params.lambda as u64 > max)
-        {
-            return Some(Termination::MaxFevals);
-        }
-        if s.max_iterations.is_some_and(|max| self.iterations >= max) {
-            return Some(Termination::MaxIterations);
+            return Some(reason);
         }
         if s.max_condition.is_some_and(|max| self.condition > max) {
             return Some(Termination::ConditionCov);
