@@ -6,7 +6,9 @@
 //! `cargo run --release -p eant-common --example optim_bench [-- NAME…]`, where the names
 //! pick functions (sphere, ellipsoid, rosenbrock, rastrigin), strategies (cmaes, ipop, es)
 //! and dimensions (10, 30, 100); by default all of each. `lazy=F` sets CMA-ES's
-//! `lazy_eigen_factor` (default 15).
+//! `lazy_eigen_factor` (default 15). Each CMA-ES and IPOP run is repeated `repeats=R`
+//! times (default 3; the ES once) and its fastest repetition timed: the runs are
+//! deterministic, so repetitions do the same work and the minimum strips the VM's noise.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -19,6 +21,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 const SEEDS: u64 = 7;
+const TIMING_REPEATS: usize = 3;
 const TARGET: f64 = 1e-8;
 
 struct Run {
@@ -50,6 +53,25 @@ fn drive(opt: &mut dyn Optimizer, func: Function) -> Run {
         success: best_f < TARGET,
         busy,
     }
+}
+
+/// `repeats` runs of each seed's optimiser; the results of one, the fastest time of all.
+fn runs_of(repeats: usize, make: impl Fn(u64) -> Box<dyn Optimizer>, func: Function) -> Vec<Run> {
+    (1..=SEEDS)
+        .map(|seed| {
+            let mut fastest = drive(make(seed).as_mut(), func);
+            for _ in 1..repeats {
+                let again = drive(make(seed).as_mut(), func);
+                assert_eq!(
+                    (again.fevals, again.best_f.to_bits()),
+                    (fastest.fevals, fastest.best_f.to_bits()),
+                    "a repeated run must repeat exactly"
+                );
+                fastest.busy = fastest.busy.min(again.busy);
+            }
+            fastest
+        })
+        .collect()
 }
 
 fn median(mut values: Vec<f64>) -> Option<f64> {
@@ -112,6 +134,12 @@ fn main() {
         .map_or(CmaesSettings::default().lazy_eigen_factor, |f| {
             f.parse().expect("lazy=F takes a number")
         });
+    let repeats = wanted
+        .iter()
+        .find_map(|w| w.strip_prefix("repeats="))
+        .map_or(TIMING_REPEATS, |r| {
+            r.parse().expect("repeats=R takes a whole number")
+        });
     let picked = |group: &[&str], name: &str| {
         let named: Vec<&String> = wanted
             .iter()
@@ -136,32 +164,21 @@ fn main() {
             }
             let x0 = vec![3.0; n];
             if strategy("cmaes") {
-                let cmaes: Vec<Run> = (1..=SEEDS)
-                    .map(|seed| {
-                        let rng = ChaCha8Rng::seed_from_u64(seed);
-                        let mut opt =
-                            Cmaes::new(&x0, sigma0, &settings(n, lazy), rng).expect("valid");
-                        drive(&mut opt, func)
-                    })
-                    .collect();
-                report("cmaes", func, n, &cmaes);
+                let make = |seed| -> Box<dyn Optimizer> {
+                    let rng = ChaCha8Rng::seed_from_u64(seed);
+                    Box::new(Cmaes::new(&x0, sigma0, &settings(n, lazy), rng).expect("valid"))
+                };
+                report("cmaes", func, n, &runs_of(repeats, make, func));
             }
             if func == Function::Rastrigin && n <= 30 && strategy("ipop") {
-                let ipop: Vec<Run> = (1..=SEEDS)
-                    .map(|seed| {
-                        let rng = ChaCha8Rng::seed_from_u64(seed);
-                        let mut opt = Ipop::new(
-                            &x0,
-                            sigma0,
-                            &settings(n, lazy),
-                            &IpopSettings::default(),
-                            rng,
-                        )
-                        .expect("valid");
-                        drive(&mut opt, func)
-                    })
-                    .collect();
-                report("ipop", func, n, &ipop);
+                let make = |seed| -> Box<dyn Optimizer> {
+                    let rng = ChaCha8Rng::seed_from_u64(seed);
+                    let restarts = IpopSettings::default();
+                    Box::new(
+                        Ipop::new(&x0, sigma0, &settings(n, lazy), &restarts, rng).expect("valid"),
+                    )
+                };
+                report("ipop", func, n, &runs_of(repeats, make, func));
             }
             if !strategy("es") {
                 continue;
@@ -173,14 +190,11 @@ fn main() {
                 target_f: Some(TARGET),
                 ..EsSettings::default()
             };
-            let es: Vec<Run> = (1..=SEEDS)
-                .map(|seed| {
-                    let rng = ChaCha8Rng::seed_from_u64(seed);
-                    let mut opt =
-                        SelfAdaptiveEs::new(&x0, sigma0, &es_settings, rng).expect("valid");
-                    drive(&mut opt, func)
-                })
-                .collect();
+            let make = |seed| -> Box<dyn Optimizer> {
+                let rng = ChaCha8Rng::seed_from_u64(seed);
+                Box::new(SelfAdaptiveEs::new(&x0, sigma0, &es_settings, rng).expect("valid"))
+            };
+            let es = runs_of(1, make, func);
             report("es", func, n, &es);
         }
     }

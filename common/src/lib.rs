@@ -1,6 +1,7 @@
 //! The EANT method, free of networking, tokio and files: the master and the worker
 //! are thin shells around this crate, which is what makes in-process and cluster runs agree.
 
+pub mod detmath;
 pub mod genome;
 pub mod network;
 pub mod optim;

@@ -34,23 +34,28 @@ pub fn has_avx512() -> bool {
 /// Bodies must be plain loops over independent elements, so all copies round alike.
 macro_rules! kernel_fn {
     ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
+        $crate::simd::kernel_fn! {
+            $(#[$meta])* $vis fn $name($($arg: $ty),*) -> () $body
+        }
+    };
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty $body:block) => {
         $(#[$meta])*
         // Kernels take their slices one by one, so that the loops see plain arrays.
         #[allow(clippy::too_many_arguments)]
-        $vis fn $name(kernel: $crate::simd::Kernel, $($arg: $ty),*) {
+        $vis fn $name(kernel: $crate::simd::Kernel, $($arg: $ty),*) -> $ret {
             #[inline(always)]
             #[allow(clippy::too_many_arguments)]
-            fn portable($($arg: $ty),*) $body
+            fn portable($($arg: $ty),*) -> $ret $body
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx2")]
             #[allow(clippy::too_many_arguments)]
-            fn avx2($($arg: $ty),*) {
+            fn avx2($($arg: $ty),*) -> $ret {
                 portable($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx512f")]
             #[allow(clippy::too_many_arguments)]
-            fn avx512($($arg: $ty),*) {
+            fn avx512($($arg: $ty),*) -> $ret {
                 portable($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]

@@ -11,6 +11,7 @@ use super::{
     Best, Candidates, Limits, OptimError, Optimizer, Termination, check_fitness, check_start,
     positive, ranking,
 };
+use crate::detmath::exp;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -178,7 +179,7 @@ impl Optimizer for SelfAdaptiveEs {
                 let child_sigma = &mut self.offspring_sigmas[k * n..][..n];
                 let child = self.offspring.get_mut(k);
                 for i in 0..n {
-                    let s = (sigma[i] * (global + self.tau_local * draws[1 + i]).exp())
+                    let s = (sigma[i] * exp(global + self.tau_local * draws[1 + i]))
                         .max(self.settings.sigma_floor);
                     child_sigma[i] = s;
                     child[i] = x[i] + s * draws[1 + n + i];

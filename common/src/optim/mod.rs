@@ -4,6 +4,7 @@
 //! worker that evaluates candidates elsewhere) stays outside. Lower fitness is better.
 
 pub mod cmaes;
+pub mod eigen;
 pub mod es;
 pub mod ipop;
 mod normal;

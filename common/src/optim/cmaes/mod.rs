@@ -1,5 +1,5 @@
-//! CMA-ES with active (negative-weight) covariance updates, after Hansen's tutorial, on
-//! nalgebra's symmetric eigendecomposition; ask/tell, seeded, resumable bit for bit.
+//! CMA-ES with active (negative-weight) covariance updates, after Hansen's tutorial;
+//! ask/tell, seeded, resumable bit for bit.
 
 mod kernels;
 mod params;
@@ -13,13 +13,14 @@ pub use snapshot::CmaesSnapshot;
 
 use std::collections::VecDeque;
 
-use nalgebra::DMatrix;
 use rand_chacha::ChaCha8Rng;
 
+use super::eigen::{EigenWork, symmetric_eigen};
 use super::normal::fill_standard_normal;
 use super::{
     Best, Candidates, OptimError, Optimizer, Termination, check_fitness, check_start, ranking,
 };
+use crate::detmath::exp;
 use crate::simd::Kernel;
 use params::Params;
 
@@ -64,6 +65,10 @@ struct Scratch {
     z_w: Vec<f64>,
     y_w: Vec<f64>,
     bz_w: Vec<f64>,
+    eigenvalues: Vec<f64>,
+    eigenvectors: Vec<f64>,
+    eigen: EigenWork,
+    cov_terms: Vec<f64>,
 }
 
 impl Scratch {
@@ -79,6 +84,10 @@ impl Scratch {
             z_w: vec![0.0; n],
             y_w: vec![0.0; n],
             bz_w: vec![0.0; n],
+            eigenvalues: vec![0.0; n],
+            eigenvectors: vec![0.0; n * n],
+            eigen: EigenWork::default(),
+            cov_terms: Vec::new(),
         }
     }
 }
@@ -164,9 +173,23 @@ impl Cmaes {
                 self.cov[j * n + i] = self.cov[i * n + j];
             }
         }
-        let eigen = DMatrix::from_column_slice(n, n, &self.cov).symmetric_eigen();
+        let s = &mut self.scratch;
+        let converged = symmetric_eigen(
+            self.kernel,
+            &self.cov,
+            &mut s.eigenvalues,
+            &mut s.eigenvectors,
+            &mut s.eigen,
+        );
+        if !converged {
+            // Only a non-finite C gets here: keep the last B and D, and let the condition
+            // test stop the run.
+            self.condition = f64::MAX;
+            self.last_eigen = self.iterations;
+            return;
+        }
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-        for (d, &ev) in self.d.iter_mut().zip(eigen.eigenvalues.iter()) {
+        for (d, &ev) in self.d.iter_mut().zip(&s.eigenvalues) {
             lo = lo.min(ev);
             hi = hi.max(ev);
             // A rounding-negative eigenvalue keeps a tiny axis; the condition test stops it.
@@ -178,7 +201,7 @@ impl Cmaes {
         } else {
             f64::MAX
         };
-        self.b.copy_from_slice(eigen.eigenvectors.as_slice());
+        std::mem::swap(&mut self.b, &mut s.eigenvectors);
         self.last_eigen = self.iterations;
     }
 
@@ -302,11 +325,10 @@ impl Optimizer for Cmaes {
             &s.y,
             &s.update_order,
             &s.update_coefs,
+            &mut s.cov_terms,
         );
 
-        self.sigma *= (p.c_sigma / p.d_sigma * (ps_norm / p.chi_n - 1.0))
-            .min(1.0)
-            .exp();
+        self.sigma *= exp((p.c_sigma / p.d_sigma * (ps_norm / p.chi_n - 1.0)).min(1.0));
         self.iterations += 1;
         self.fevals += p.lambda as u64;
         s.asked = false;

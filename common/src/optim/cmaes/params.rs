@@ -5,6 +5,8 @@
 //! c_σ = (μ_eff + 2)/(n + μ_eff + 3) (the tutorial: … + 5), and
 //! c_μ's numerator α_cov·(1/4 + μ_eff + 1/μ_eff − 2).
 
+use crate::detmath::ln;
+
 /// The fixed numbers of one CMA-ES run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
@@ -30,7 +32,7 @@ pub struct Params {
 
 /// The tutorial's default population size, 4 + ⌊3 ln n⌋.
 pub fn default_lambda(n: usize) -> usize {
-    4 + (3.0 * (n as f64).ln()).floor() as usize
+    4 + (3.0 * ln(n as f64)).floor() as usize
 }
 
 impl Params {
@@ -40,7 +42,7 @@ impl Params {
         let nf = n as f64;
         let mu = lambda / 2;
         let raw: Vec<f64> = (1..=lambda)
-            .map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - (i as f64).ln())
+            .map(|i| ln((lambda as f64 + 1.0) / 2.0) - ln(i as f64))
             .collect();
         let (positive, negative) = raw.split_at(mu);
         let sum_pos: f64 = positive.iter().sum();
