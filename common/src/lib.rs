@@ -1,10 +1,16 @@
 //! The EANT method, free of networking, tokio and files: the master and the worker
 //! are thin shells around this crate, which is what makes in-process and cluster runs agree.
 
+pub mod config;
 pub mod detmath;
+pub mod driver;
+pub mod exploit;
+pub mod explore;
 pub mod genome;
 pub mod network;
 pub mod optim;
+pub mod seed;
+pub mod select;
 pub mod servo;
 pub mod simd;
 pub mod task;

@@ -102,6 +102,60 @@ impl Fingerprint {
     }
 }
 
+/// A cheap stand-in task for testing the method's plumbing (exploration, selection, the
+/// drivers): e = Σ (wᵢ − 0.25)² + 0.01 · (number of weights), so every structure has a
+/// known optimum and larger structures cost a little more. It never runs the network.
+#[derive(Clone, Debug)]
+pub struct QuadraticTask {
+    pub inputs: usize,
+    pub outputs: usize,
+}
+
+struct QuadraticEvaluator {
+    weights: usize,
+}
+
+impl Evaluator for QuadraticEvaluator {
+    fn param_count(&self) -> usize {
+        self.weights
+    }
+
+    fn error(&mut self, params: &[f64]) -> Result<f64, TaskError> {
+        check_finite(params)?;
+        let fit: f64 = params.iter().map(|w| (w - 0.25) * (w - 0.25)).sum();
+        Ok(fit + 0.01 * params.len() as f64)
+    }
+}
+
+impl Task for QuadraticTask {
+    fn name(&self) -> &str {
+        "quadratic"
+    }
+
+    fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    fn outputs(&self) -> usize {
+        self.outputs
+    }
+
+    fn fingerprint(&self) -> String {
+        Fingerprint::default()
+            .str("quadratic")
+            .u64(self.inputs as u64)
+            .u64(self.outputs as u64)
+            .hex()
+    }
+
+    fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
+        self.check_shape(genome)?;
+        Ok(Box::new(QuadraticEvaluator {
+            weights: genome.weight_count(),
+        }))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,5 +1,6 @@
 //! `eant-master`: the main job and the tools around it.
 
+mod run;
 mod tools;
 
 use std::path::PathBuf;
@@ -7,6 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
+use eant_common::config::Strategy;
 use eant_common::genome::Genome;
 use eant_common::servo::PoseSet;
 
@@ -17,8 +19,36 @@ use eant_common::servo::PoseSet;
     about = "EANT with CMA-ES on a master/worker cluster"
 )]
 struct Cli {
+    /// How log events are written to standard error.
+    #[arg(long, value_enum, default_value = "text", global = true)]
+    log_format: LogFormat,
     #[command(subcommand)]
     command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LogFormat {
+    /// Human-readable lines.
+    Text,
+    /// One JSON object per event.
+    Json,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StrategyArg {
+    /// CMA-ES, the paper's exploitation.
+    Cmaes,
+    /// The original EANT's self-adaptive evolution strategy.
+    Es,
+}
+
+impl From<StrategyArg> for Strategy {
+    fn from(s: StrategyArg) -> Self {
+        match s {
+            StrategyArg::Cmaes => Strategy::Cmaes,
+            StrategyArg::Es => Strategy::Es,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -40,6 +70,28 @@ impl From<Set> for PoseSet {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run EANT on the servo task (in process, on this machine's cores).
+    Run {
+        /// A TOML file of run settings (see `config.toml` in any run's output).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Generations to run, counting generation 0.
+        #[arg(long)]
+        generations: Option<u32>,
+        #[arg(long, value_enum)]
+        strategy: Option<StrategyArg>,
+        /// Where config.toml, generations.jsonl and champion.json go.
+        #[arg(long, default_value = "eant-run")]
+        out: PathBuf,
+        /// Replace the results of an earlier run in --out.
+        #[arg(long)]
+        overwrite: bool,
+        /// Threads for the optimisations (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Print the error of each baseline controller on the servo task.
     Baseline {
         #[arg(long, value_enum, default_value = "test")]
@@ -74,8 +126,22 @@ enum GenomeCommand {
     Check { file: PathBuf },
 }
 
+fn init_logging(format: LogFormat) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    match format {
+        LogFormat::Text => builder.init(),
+        LogFormat::Json => builder.json().init(),
+    }
+}
+
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    init_logging(cli.log_format);
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("eant-master: {err:#}");
@@ -86,6 +152,30 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Run {
+            config,
+            seed,
+            generations,
+            strategy,
+            out,
+            overwrite,
+            threads,
+        } => {
+            let threads = threads
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            if threads == 0 {
+                anyhow::bail!("--threads must be at least 1");
+            }
+            run::run(&run::RunArgs {
+                config,
+                seed,
+                generations,
+                strategy: strategy.map(Into::into),
+                out,
+                overwrite,
+                threads,
+            })?;
+        }
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
         Command::Eval { genome, set, json } => tools::eval(&genome, set.into(), json)?,
         Command::Genome(GenomeCommand::Minimal { inputs, outputs }) => {

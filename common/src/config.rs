@@ -1,0 +1,418 @@
+//! The settings of one EANT run: one struct, read from TOML, every key with the paper's
+//! default (section 3.1) and checked before anything runs. Unknown keys are errors, so a
+//! misspelt setting cannot be silently ignored.
+
+use serde::{Deserialize, Serialize};
+
+use crate::genome::{Activation, MutationSettings};
+use crate::optim::{CmaesSettings, EsSettings};
+
+/// Why a configuration was refused; the message names the key.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("config: {0}")]
+    Parse(String),
+    #[error("config key `{key}` = {value} is outside the allowed range {allowed}")]
+    OutOfRange {
+        key: &'static str,
+        value: String,
+        allowed: &'static str,
+    },
+    #[error("config key `{key}`: {reason}")]
+    Unsupported {
+        key: &'static str,
+        reason: &'static str,
+    },
+}
+
+/// How each structure's weights are optimised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Strategy {
+    /// CMA-ES, the paper's new exploitation.
+    Cmaes,
+    /// The original EANT's self-adaptive evolution strategy.
+    Es,
+}
+
+impl Strategy {
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Cmaes => "cmaes",
+            Strategy::Es => "es",
+        }
+    }
+}
+
+/// Which structural mutation operators are on. The paper's runs: new sub-networks and
+/// forward connections; recurrent connections and crossover off.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MutationOperators {
+    /// Insert a new hidden neuron fed by a random subset of the inputs.
+    pub add_subnetwork: bool,
+    /// Connect a deeper neuron forward to a shallower one.
+    pub add_forward_jumper: bool,
+    /// Feed a neuron's previous value back (recurrent networks).
+    pub add_recurrent_jumper: bool,
+    /// Remove an input, bias or jumper connection.
+    pub remove_connection: bool,
+    /// Give a neuron a bias input.
+    pub add_bias: bool,
+    /// Crossover between structures. Not implemented: `true` is refused.
+    pub crossover: bool,
+}
+
+impl Default for MutationOperators {
+    fn default() -> Self {
+        MutationOperators {
+            add_subnetwork: true,
+            add_forward_jumper: true,
+            add_recurrent_jumper: false,
+            remove_connection: false,
+            add_bias: false,
+            crossover: false,
+        }
+    }
+}
+
+/// CMA-ES exploitation (every other CMA-ES parameter is Hansen's default).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CmaesConfig {
+    /// Initial step size σ₀ around the individual's current weights. The servo task
+    /// scales network outputs so that useful weights are of order 0.1 to 1; from the
+    /// minimal genome, 0.05–0.1 reached the lowest errors in 10,000 evaluations (BENCHMARKS.md).
+    pub sigma0: f64,
+    /// Evaluation budget of one optimisation run.
+    pub max_fevals: u64,
+    /// Candidates per iteration; by default 4 + ⌊3 ln n⌋ for n weights.
+    pub population: Option<usize>,
+    /// Stop when the recent best errors, and the current iteration's, range over less
+    /// than this (in units of e; e is of order 10² to 10³ on the servo task).
+    pub tol_fun: f64,
+    /// Stop when every coordinate's step is below this.
+    pub tol_x: f64,
+    /// Stop when the condition number of C exceeds this.
+    pub max_condition: f64,
+}
+
+impl Default for CmaesConfig {
+    fn default() -> Self {
+        CmaesConfig {
+            sigma0: 0.1,
+            max_fevals: 10_000,
+            population: None,
+            tol_fun: 1e-4,
+            tol_x: 1e-9,
+            max_condition: 1e14,
+        }
+    }
+}
+
+impl CmaesConfig {
+    pub fn settings(&self) -> CmaesSettings {
+        CmaesSettings {
+            population: self.population,
+            max_fevals: Some(self.max_fevals),
+            tol_fun: Some(self.tol_fun),
+            tol_x: Some(self.tol_x),
+            max_condition: Some(self.max_condition),
+            ..CmaesSettings::default()
+        }
+    }
+}
+
+/// The original EANT exploitation: a self-adaptive (μ,λ) evolution strategy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EsConfig {
+    /// Initial step size of every weight.
+    pub sigma0: f64,
+    /// λ = population_factor × the number of weights (the paper: 7 or 14).
+    pub population_factor: usize,
+    /// Generations per optimisation run (the paper: 15 or 30).
+    pub generations: u64,
+    /// ε₀, the smallest step size a weight may have.
+    pub sigma_floor: f64,
+}
+
+impl Default for EsConfig {
+    fn default() -> Self {
+        EsConfig {
+            sigma0: 0.1,
+            population_factor: 7,
+            generations: 15,
+            sigma_floor: 1e-6,
+        }
+    }
+}
+
+impl EsConfig {
+    pub fn settings(&self) -> EsSettings {
+        EsSettings {
+            population_factor: self.population_factor,
+            generations: self.generations,
+            sigma_floor: self.sigma_floor,
+            ..EsSettings::default()
+        }
+    }
+}
+
+/// Everything an EANT run depends on; with the seed, it fixes the run bit for bit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Every random stream of the run is derived from this seed (see `seed.rs`).
+    pub seed: u64,
+    /// Exploration generations to run, counting generation 0 (which optimises the
+    /// minimal structure). The paper's Figure 3 shows generations 0–9 for CMA-ES.
+    pub generations: u32,
+    /// Stop early once the best error is at or below this; absent: never.
+    pub target_error: Option<f64>,
+    /// The most individuals kept by selection (the paper: up to 20).
+    pub max_population: usize,
+    /// Probability that each neuron of a parent undergoes a structural mutation (the
+    /// paper's 50 %); every child gets at least one.
+    pub structural_mutation_rate: f64,
+    /// Probability that a new hidden neuron is fed by each input (the paper: ≈ 50 %).
+    pub new_neuron_input_fraction: f64,
+    /// A new neuron's incoming weights start uniform in ±this (its outgoing weight is 0).
+    pub new_neuron_weight_range: f64,
+    /// Which structural mutation operators are on.
+    pub mutation: MutationOperators,
+    /// Independent optimisations of each new structure (the paper: 3, in parallel).
+    pub runs_per_individual: usize,
+    /// The most results of one structure's runs that selection keeps (the paper: 2).
+    pub max_results_per_individual: usize,
+    /// `cmaes` (the paper's method) or `es` (the original EANT's).
+    pub strategy: Strategy,
+    pub cmaes: CmaesConfig,
+    pub es: EsConfig,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            seed: 1,
+            generations: 10,
+            target_error: None,
+            max_population: 20,
+            structural_mutation_rate: 0.5,
+            new_neuron_input_fraction: 0.5,
+            new_neuron_weight_range: 1.0,
+            mutation: MutationOperators::default(),
+            runs_per_individual: 3,
+            max_results_per_individual: 2,
+            strategy: Strategy::Cmaes,
+            cmaes: CmaesConfig::default(),
+            es: EsConfig::default(),
+        }
+    }
+}
+
+fn out_of_range(key: &'static str, value: impl ToString, allowed: &'static str) -> ConfigError {
+    ConfigError::OutOfRange {
+        key,
+        value: value.to_string(),
+        allowed,
+    }
+}
+
+fn check_positive(key: &'static str, value: f64) -> Result<(), ConfigError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(out_of_range(key, value, "(0, ∞)"))
+    }
+}
+
+fn check_at_least(
+    key: &'static str,
+    value: u64,
+    min: u64,
+    allowed: &'static str,
+) -> Result<(), ConfigError> {
+    if value >= min {
+        Ok(())
+    } else {
+        Err(out_of_range(key, value, allowed))
+    }
+}
+
+impl RunConfig {
+    /// Parses and validates a TOML document; absent keys take their defaults.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let config: RunConfig =
+            toml::from_str(text).map_err(|err| ConfigError::Parse(err.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The effective settings as TOML, every key written out.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a RunConfig always serialises")
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_at_least("generations", self.generations.into(), 1, "[1, ∞)")?;
+        if let Some(target) = self.target_error
+            && !(target.is_finite() && target >= 0.0)
+        {
+            return Err(out_of_range("target_error", target, "[0, ∞)"));
+        }
+        check_at_least("max_population", self.max_population as u64, 1, "[1, ∞)")?;
+        let rate = self.structural_mutation_rate;
+        if !(0.0..=1.0).contains(&rate) {
+            return Err(out_of_range("structural_mutation_rate", rate, "[0, 1]"));
+        }
+        let fraction = self.new_neuron_input_fraction;
+        if !(fraction > 0.0 && fraction <= 1.0) {
+            return Err(out_of_range(
+                "new_neuron_input_fraction",
+                fraction,
+                "(0, 1]",
+            ));
+        }
+        let range = self.new_neuron_weight_range;
+        if !(range.is_finite() && range >= 0.0) {
+            return Err(out_of_range("new_neuron_weight_range", range, "[0, ∞)"));
+        }
+        let ops = &self.mutation;
+        if ops.crossover {
+            return Err(ConfigError::Unsupported {
+                key: "mutation.crossover",
+                reason: "crossover is not implemented; set it to false",
+            });
+        }
+        if !(ops.add_subnetwork
+            || ops.add_forward_jumper
+            || ops.add_recurrent_jumper
+            || ops.remove_connection
+            || ops.add_bias)
+        {
+            return Err(ConfigError::Unsupported {
+                key: "mutation",
+                reason: "at least one structural mutation operator must be on",
+            });
+        }
+        check_at_least(
+            "runs_per_individual",
+            self.runs_per_individual as u64,
+            1,
+            "[1, ∞)",
+        )?;
+        check_at_least(
+            "max_results_per_individual",
+            self.max_results_per_individual as u64,
+            1,
+            "[1, ∞)",
+        )?;
+        let c = &self.cmaes;
+        check_positive("cmaes.sigma0", c.sigma0)?;
+        check_at_least("cmaes.max_fevals", c.max_fevals, 1, "[1, ∞)")?;
+        if let Some(lambda) = c.population {
+            check_at_least("cmaes.population", lambda as u64, 2, "[2, ∞)")?;
+        }
+        check_positive("cmaes.tol_fun", c.tol_fun)?;
+        check_positive("cmaes.tol_x", c.tol_x)?;
+        if !(c.max_condition.is_finite() && c.max_condition > 1.0) {
+            return Err(out_of_range(
+                "cmaes.max_condition",
+                c.max_condition,
+                "(1, ∞)",
+            ));
+        }
+        let e = &self.es;
+        check_positive("es.sigma0", e.sigma0)?;
+        check_at_least(
+            "es.population_factor",
+            e.population_factor as u64,
+            1,
+            "[1, ∞)",
+        )?;
+        check_at_least("es.generations", e.generations, 1, "[1, ∞)")?;
+        check_positive("es.sigma_floor", e.sigma_floor)?;
+        Ok(())
+    }
+
+    /// The structural mutation settings these keys describe.
+    pub fn mutation_settings(&self) -> MutationSettings {
+        MutationSettings {
+            add_subnetwork: self.mutation.add_subnetwork,
+            add_forward_jumper: self.mutation.add_forward_jumper,
+            add_recurrent_jumper: self.mutation.add_recurrent_jumper,
+            remove_connection: self.mutation.remove_connection,
+            add_bias: self.mutation.add_bias,
+            new_neuron_input_fraction: self.new_neuron_input_fraction,
+            new_neuron_weight_range: self.new_neuron_weight_range,
+            new_neuron_activation: Activation::Tanh,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers_and_round_trip_through_toml() {
+        let config = RunConfig::default();
+        assert_eq!(config.max_population, 20);
+        assert_eq!(config.structural_mutation_rate, 0.5);
+        assert_eq!(config.runs_per_individual, 3);
+        assert_eq!(config.max_results_per_individual, 2);
+        assert_eq!(config.strategy, Strategy::Cmaes);
+        assert!(config.mutation.add_subnetwork && config.mutation.add_forward_jumper);
+        assert!(!config.mutation.add_recurrent_jumper && !config.mutation.crossover);
+        assert_eq!(
+            (config.es.population_factor, config.es.generations),
+            (7, 15)
+        );
+        assert_eq!(RunConfig::from_toml("").unwrap(), config);
+        assert_eq!(RunConfig::from_toml(&config.to_toml()).unwrap(), config);
+        let custom = RunConfig::from_toml(
+            "seed = 9\nstrategy = \"es\"\ntarget_error = 150.0\n[es]\npopulation_factor = 14\ngenerations = 30\n",
+        )
+        .unwrap();
+        assert_eq!((custom.seed, custom.strategy), (9, Strategy::Es));
+        assert_eq!(custom.target_error, Some(150.0));
+        assert_eq!(
+            (custom.es.population_factor, custom.es.generations),
+            (14, 30)
+        );
+        assert_eq!(RunConfig::from_toml(&custom.to_toml()).unwrap(), custom);
+    }
+
+    fn refused(text: &str) -> String {
+        RunConfig::from_toml(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn bad_configs_are_refused_naming_the_key() {
+        let unknown = refused("seed = 1\nmutation_rate = 0.5\n");
+        assert!(unknown.contains("mutation_rate"), "{unknown}");
+        let nested = refused("[cmaes]\nsigma = 0.5\n");
+        assert!(nested.contains("sigma"), "{nested}");
+        let rate = refused("structural_mutation_rate = 1.5\n");
+        assert!(
+            rate.contains("structural_mutation_rate") && rate.contains("[0, 1]"),
+            "{rate}"
+        );
+        let runs = refused("runs_per_individual = 0\n");
+        assert!(runs.contains("runs_per_individual"), "{runs}");
+        let sigma = refused("[es]\nsigma0 = -1.0\n");
+        assert!(sigma.contains("es.sigma0"), "{sigma}");
+        let crossover = refused("[mutation]\ncrossover = true\n");
+        assert!(crossover.contains("mutation.crossover"), "{crossover}");
+        let strategy = refused("strategy = \"neat\"\n");
+        assert!(strategy.contains("neat"), "{strategy}");
+        let wrong_type = refused("generations = \"ten\"\n");
+        assert!(
+            wrong_type.contains("generations") || wrong_type.contains("integer"),
+            "{wrong_type}"
+        );
+        let none_on = refused("[mutation]\nadd_subnetwork = false\nadd_forward_jumper = false\n");
+        assert!(none_on.contains("mutation"), "{none_on}");
+    }
+}

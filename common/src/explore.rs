@@ -1,0 +1,486 @@
+//! Exploration (design section 4) as a state machine that a driver — in process, or the
+//! cluster's master — steps: `jobs_for_generation` hands out one exploitation job per new
+//! structure, `accept` takes each job's results in any order, and `finish_generation`
+//! selects the next population and reports. Results are keyed by individual id and
+//! merged in id order, so arrival order cannot change a run.
+
+use std::collections::BTreeMap;
+
+use crate::config::{ConfigError, RunConfig};
+use crate::exploit::{ExploitJob, ExploitSettings, RunResult};
+use crate::genome::{Genome, GenomeError, MutationError};
+use crate::seed::{Purpose, stream};
+use crate::select::{Individual, Limits, Offspring, select};
+
+/// Why the exploration could not take a step.
+#[derive(Debug, thiserror::Error)]
+pub enum ExploreError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("generation {generation} is still open: finish it before asking for more jobs")]
+    GenerationOpen { generation: u32 },
+    #[error("no generation is open")]
+    NoGenerationOpen,
+    #[error("the run has finished")]
+    Finished,
+    #[error("generation {generation} has no job for individual {individual}")]
+    UnknownJob { generation: u32, individual: u64 },
+    #[error("individual {individual} already has its results")]
+    DuplicateResults { individual: u64 },
+    #[error("individual {individual}: {reason}")]
+    BadResult { individual: u64, reason: String },
+    #[error("generation {generation}: {missing} of its jobs have no results yet")]
+    Incomplete { generation: u32, missing: usize },
+    #[error("making a child of individual {parent}: {source}")]
+    Mutation {
+        parent: u64,
+        #[source]
+        source: MutationError,
+    },
+    #[error("individual {individual}: {source}")]
+    Genome {
+        individual: u64,
+        #[source]
+        source: GenomeError,
+    },
+}
+
+/// What one generation did, for logs and `generations.jsonl`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct GenerationReport {
+    pub generation: u32,
+    pub best_error: f64,
+    pub median_error: f64,
+    pub best_id: u64,
+    pub best_neurons: usize,
+    pub best_weights: usize,
+    pub population: usize,
+    pub jobs: usize,
+    /// Evaluations of this generation's jobs, and of the whole run so far.
+    pub generation_fevals: u64,
+    pub fevals: u64,
+}
+
+#[derive(Clone, Debug)]
+struct OpenJob {
+    parent: Option<u64>,
+    genome: Genome,
+    results: Option<Vec<RunResult>>,
+}
+
+/// The exploration loop's state between steps.
+#[derive(Clone, Debug)]
+pub struct Exploration {
+    config: RunConfig,
+    initial: Genome,
+    generation: u32,
+    population: Vec<Individual>,
+    next_id: u64,
+    open: Option<BTreeMap<u64, OpenJob>>,
+    fevals: u64,
+    finished: bool,
+}
+
+impl Exploration {
+    /// A run that starts from `initial` (the minimal structure, for the paper's runs).
+    pub fn new(config: RunConfig, initial: Genome) -> Result<Self, ExploreError> {
+        config.validate()?;
+        Ok(Exploration {
+            config,
+            initial,
+            generation: 0,
+            population: Vec::new(),
+            next_id: 0,
+            open: None,
+            fevals: 0,
+            finished: false,
+        })
+    }
+
+    pub fn config(&self) -> &RunConfig {
+        &self.config
+    }
+
+    /// The generation whose jobs are open, or the next one.
+    pub fn generation(&self) -> u32 {
+        self.generation
+    }
+
+    /// Evaluations spent by every finished generation's jobs.
+    pub fn fevals(&self) -> u64 {
+        self.fevals
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.finished
+    }
+
+    /// The population, best first.
+    pub fn population(&self) -> &[Individual] {
+        &self.population
+    }
+
+    /// The best individual so far (none before generation 0 has finished).
+    pub fn champion(&self) -> Option<&Individual> {
+        self.population.first()
+    }
+
+    fn take_id(&mut self) -> u64 {
+        let id = self.next_id;
+        self.next_id += 1;
+        id
+    }
+
+    /// This generation's jobs: the initial structure in generation 0, then one child of
+    /// every individual, mutated with the generation's exploration stream.
+    pub fn jobs_for_generation(&mut self) -> Result<Vec<ExploitJob>, ExploreError> {
+        if self.finished {
+            return Err(ExploreError::Finished);
+        }
+        if self.open.is_some() {
+            return Err(ExploreError::GenerationOpen {
+                generation: self.generation,
+            });
+        }
+        let mut open = BTreeMap::new();
+        if self.generation == 0 {
+            let id = self.take_id();
+            open.insert(
+                id,
+                OpenJob {
+                    parent: None,
+                    genome: self.initial.clone(),
+                    results: None,
+                },
+            );
+        } else {
+            let mut rng = stream(
+                self.config.seed,
+                Purpose::Explore {
+                    generation: self.generation,
+                },
+            );
+            let settings = self.config.mutation_settings();
+            let rate = self.config.structural_mutation_rate;
+            let parents: Vec<(u64, Genome)> = self
+                .population
+                .iter()
+                .map(|p| (p.id, p.genome.clone()))
+                .collect();
+            for (parent, genome) in parents {
+                let (child, _) = genome
+                    .mutate(rate, &settings, &mut rng)
+                    .map_err(|source| ExploreError::Mutation { parent, source })?;
+                let id = self.take_id();
+                open.insert(
+                    id,
+                    OpenJob {
+                        parent: Some(parent),
+                        genome: child,
+                        results: None,
+                    },
+                );
+            }
+        }
+        let settings = ExploitSettings::from_config(&self.config);
+        let jobs = open
+            .iter()
+            .map(|(&individual, job)| ExploitJob {
+                generation: self.generation,
+                individual,
+                parent: job.parent,
+                genome: job.genome.clone(),
+                settings: settings.clone(),
+                run_seed: self.config.seed,
+            })
+            .collect();
+        self.open = Some(open);
+        Ok(jobs)
+    }
+
+    /// The results of `individual`'s job, one per run, in any order of arrival.
+    pub fn accept(
+        &mut self,
+        individual: u64,
+        mut results: Vec<RunResult>,
+    ) -> Result<(), ExploreError> {
+        let generation = self.generation;
+        let runs = self.config.runs_per_individual;
+        let open = self.open.as_mut().ok_or(ExploreError::NoGenerationOpen)?;
+        let job = open.get_mut(&individual).ok_or(ExploreError::UnknownJob {
+            generation,
+            individual,
+        })?;
+        if job.results.is_some() {
+            return Err(ExploreError::DuplicateResults { individual });
+        }
+        let bad = |reason: String| ExploreError::BadResult { individual, reason };
+        results.sort_by_key(|r| r.run);
+        if results.len() != runs || results.iter().enumerate().any(|(i, r)| r.run as usize != i) {
+            let got: Vec<u32> = results.iter().map(|r| r.run).collect();
+            return Err(bad(format!("expected runs 0..{runs}, got runs {got:?}")));
+        }
+        let weights = job.genome.weight_count();
+        for r in &results {
+            if r.weights.len() != weights {
+                return Err(bad(format!(
+                    "run {} has {} weights; the structure has {weights}",
+                    r.run,
+                    r.weights.len()
+                )));
+            }
+            if let Some(i) = r.weights.iter().position(|w| !w.is_finite()) {
+                return Err(bad(format!("run {}: weight {i} is not finite", r.run)));
+            }
+            if !(r.error.is_finite() && r.error >= 0.0) {
+                return Err(bad(format!(
+                    "run {}: error {} is not a finite e ≥ 0",
+                    r.run, r.error
+                )));
+            }
+        }
+        job.results = Some(results);
+        Ok(())
+    }
+
+    /// Ids of this generation's jobs still waiting for results.
+    pub fn pending(&self) -> Vec<u64> {
+        self.open
+            .iter()
+            .flat_map(|open| {
+                open.iter()
+                    .filter(|(_, j)| j.results.is_none())
+                    .map(|(&id, _)| id)
+            })
+            .collect()
+    }
+
+    /// Selects the next population from the current one and every accepted result.
+    pub fn finish_generation(&mut self) -> Result<GenerationReport, ExploreError> {
+        let generation = self.generation;
+        let open = self.open.as_ref().ok_or(ExploreError::NoGenerationOpen)?;
+        let missing = open.values().filter(|j| j.results.is_none()).count();
+        if missing > 0 {
+            return Err(ExploreError::Incomplete {
+                generation,
+                missing,
+            });
+        }
+        let mut offspring = Vec::new();
+        let mut generation_fevals = 0;
+        for (&child, job) in open {
+            for r in job.results.as_ref().expect("checked above") {
+                generation_fevals += r.fevals;
+                let genome =
+                    job.genome
+                        .with_weights(&r.weights)
+                        .map_err(|source| ExploreError::Genome {
+                            individual: child,
+                            source,
+                        })?;
+                offspring.push(Offspring {
+                    child,
+                    run: r.run,
+                    generation,
+                    parent: job.parent,
+                    error: r.error,
+                    genome,
+                });
+            }
+        }
+        let jobs = open.len();
+        let limits = Limits {
+            max_population: self.config.max_population,
+            max_results_per_individual: self.config.max_results_per_individual,
+        };
+        let mut next_id = self.next_id;
+        self.population = select(&self.population, &offspring, limits, &mut next_id);
+        self.next_id = next_id;
+        self.open = None;
+        self.fevals += generation_fevals;
+        self.generation += 1;
+
+        let best = &self.population[0];
+        let mut errors: Vec<f64> = self.population.iter().map(|i| i.error).collect();
+        errors.sort_by(f64::total_cmp);
+        let mid = errors.len() / 2;
+        let median_error = if errors.len() % 2 == 1 {
+            errors[mid]
+        } else {
+            (errors[mid - 1] + errors[mid]) / 2.0
+        };
+        self.finished = self.generation >= self.config.generations
+            || self.config.target_error.is_some_and(|t| best.error <= t);
+        Ok(GenerationReport {
+            generation,
+            best_error: best.error,
+            median_error,
+            best_id: best.id,
+            best_neurons: best.genome.neuron_count(),
+            best_weights: best.genome.weight_count(),
+            population: self.population.len(),
+            jobs,
+            generation_fevals,
+            fevals: self.fevals,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::CmaesConfig;
+    use crate::task::{QuadraticTask, Task};
+
+    fn config() -> RunConfig {
+        RunConfig {
+            seed: 3,
+            generations: 4,
+            max_population: 6,
+            cmaes: CmaesConfig {
+                max_fevals: 300,
+                ..CmaesConfig::default()
+            },
+            ..RunConfig::default()
+        }
+    }
+
+    fn start(config: RunConfig) -> (QuadraticTask, Exploration) {
+        let task = QuadraticTask {
+            inputs: 3,
+            outputs: 2,
+        };
+        let initial = Genome::minimal(task.inputs(), task.outputs()).unwrap();
+        (task, Exploration::new(config, initial).unwrap())
+    }
+
+    fn structure(genome: &Genome) -> Genome {
+        genome
+            .with_weights(&vec![0.0; genome.weight_count()])
+            .unwrap()
+    }
+
+    #[test]
+    fn children_are_valid_and_never_an_unchanged_structure() {
+        let (task, mut exploration) = start(config());
+        while !exploration.is_finished() {
+            let parents: BTreeMap<u64, Genome> = exploration
+                .population()
+                .iter()
+                .map(|p| (p.id, p.genome.clone()))
+                .collect();
+            let jobs = exploration.jobs_for_generation().unwrap();
+            assert_eq!(jobs.len(), parents.len().max(1));
+            for job in &jobs {
+                let genes = job.genome.genes().to_vec();
+                Genome::new(job.genome.inputs(), job.genome.outputs(), genes).expect("valid child");
+                if let Some(parent) = job.parent {
+                    assert_ne!(structure(&job.genome), structure(&parents[&parent]));
+                }
+                exploration
+                    .accept(job.individual, job.run_all(&task, 2).unwrap())
+                    .unwrap();
+            }
+            let report = exploration.finish_generation().unwrap();
+            assert!(report.population <= 6 && report.population >= 1);
+        }
+        assert_eq!(exploration.generation(), 4);
+    }
+
+    #[test]
+    fn arrival_order_does_not_matter() {
+        let run = |reverse: bool| {
+            let (task, mut exploration) = start(config());
+            let mut reports = Vec::new();
+            while !exploration.is_finished() {
+                let mut jobs = exploration.jobs_for_generation().unwrap();
+                if reverse {
+                    jobs.reverse();
+                }
+                for job in &jobs {
+                    let mut results = job.run_all(&task, 1).unwrap();
+                    if reverse {
+                        results.reverse();
+                    }
+                    exploration.accept(job.individual, results).unwrap();
+                }
+                reports.push(exploration.finish_generation().unwrap());
+            }
+            (reports, exploration.champion().unwrap().clone())
+        };
+        assert_eq!(run(false), run(true));
+    }
+
+    #[test]
+    fn misuse_and_bad_results_are_refused() {
+        let (task, mut exploration) = start(config());
+        assert!(matches!(
+            exploration.finish_generation(),
+            Err(ExploreError::NoGenerationOpen)
+        ));
+        let jobs = exploration.jobs_for_generation().unwrap();
+        assert!(matches!(
+            exploration.jobs_for_generation(),
+            Err(ExploreError::GenerationOpen { generation: 0 })
+        ));
+        assert!(matches!(
+            exploration.finish_generation(),
+            Err(ExploreError::Incomplete { missing: 1, .. })
+        ));
+        let job = &jobs[0];
+        let good = job.run_all(&task, 1).unwrap();
+        assert!(matches!(
+            exploration.accept(99, good.clone()),
+            Err(ExploreError::UnknownJob { individual: 99, .. })
+        ));
+        let refused = |exploration: &mut Exploration, results: Vec<RunResult>, says: &str| {
+            let err = exploration
+                .accept(job.individual, results)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(says), "{err}");
+        };
+        refused(&mut exploration, good[..2].to_vec(), "expected runs 0..3");
+        let mut short = good.clone();
+        short[1].weights.pop();
+        refused(
+            &mut exploration,
+            short,
+            "has 5 weights; the structure has 6",
+        );
+        let mut nan = good.clone();
+        nan[2].weights[0] = f64::NAN;
+        refused(&mut exploration, nan, "weight 0 is not finite");
+        let mut bad_error = good.clone();
+        bad_error[0].error = f64::INFINITY;
+        refused(&mut exploration, bad_error, "is not a finite e");
+        exploration.accept(job.individual, good.clone()).unwrap();
+        assert!(matches!(
+            exploration.accept(job.individual, good),
+            Err(ExploreError::DuplicateResults { .. })
+        ));
+        assert!(exploration.pending().is_empty());
+        let report = exploration.finish_generation().unwrap();
+        assert_eq!((report.generation, report.jobs), (0, 1));
+        assert_eq!(report.fevals, report.generation_fevals);
+    }
+
+    #[test]
+    fn a_reached_target_stops_the_run() {
+        let (task, mut exploration) = start(RunConfig {
+            target_error: Some(1.0),
+            ..config()
+        });
+        let jobs = exploration.jobs_for_generation().unwrap();
+        exploration
+            .accept(jobs[0].individual, jobs[0].run_all(&task, 1).unwrap())
+            .unwrap();
+        let report = exploration.finish_generation().unwrap();
+        assert!(report.best_error <= 1.0, "{report:?}");
+        assert!(exploration.is_finished());
+        assert!(matches!(
+            exploration.jobs_for_generation(),
+            Err(ExploreError::Finished)
+        ));
+    }
+}

@@ -1,0 +1,175 @@
+//! `eant-master run`: an EANT run on the servo task, in process for now, with its outputs
+//! in `--out`: `config.toml` (the effective settings), `generations.jsonl` (one line per
+//! generation) and `champion.json` (the best genome, loadable by `eant-master eval`).
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use eant_common::config::{RunConfig, Strategy};
+use eant_common::driver::{ReportError, Reporter, run_in_process};
+use eant_common::explore::GenerationReport;
+use eant_common::genome::Genome;
+use eant_common::select::Individual;
+use eant_common::servo::{PoseSet, ServoTask};
+use eant_common::task::Task;
+
+/// What the command line says about a run, over the config file's settings.
+pub struct RunArgs {
+    pub config: Option<PathBuf>,
+    pub seed: Option<u64>,
+    pub generations: Option<u32>,
+    pub strategy: Option<Strategy>,
+    pub out: PathBuf,
+    pub overwrite: bool,
+    pub threads: usize,
+}
+
+/// The configuration file (or the defaults), then the command line's overrides.
+pub fn effective_config(args: &RunArgs) -> Result<RunConfig> {
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            RunConfig::from_toml(&text).with_context(|| format!("{}", path.display()))?
+        }
+        None => RunConfig::default(),
+    };
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    if let Some(generations) = args.generations {
+        config.generations = generations;
+    }
+    if let Some(strategy) = args.strategy {
+        config.strategy = strategy;
+    }
+    config.validate().context("the command line's settings")?;
+    Ok(config)
+}
+
+pub fn run(args: &RunArgs) -> Result<()> {
+    let config = effective_config(args)?;
+    let task = ServoTask::new(PoseSet::Test);
+    let initial = Genome::minimal(task.inputs(), task.outputs())?;
+    let mut reporter = FileReporter::create(&args.out, args.overwrite)?;
+    tracing::info!(
+        out = %args.out.display(),
+        seed = config.seed,
+        strategy = config.strategy.name(),
+        generations = config.generations,
+        threads = args.threads,
+        task = task.name(),
+        fingerprint = %task.fingerprint(),
+        "run started"
+    );
+    let summary = run_in_process(&task, config, initial, args.threads, &mut reporter)?;
+    reporter.clear_progress();
+    tracing::info!(
+        champion = summary.champion.id,
+        error = summary.champion.error,
+        generations = summary.generations,
+        fevals = summary.fevals,
+        "run finished"
+    );
+    Ok(())
+}
+
+/// Writes a run's outputs to a directory, and its progress to the terminal and the log.
+pub struct FileReporter {
+    dir: PathBuf,
+    generations: std::fs::File,
+    progress: bool,
+}
+
+impl FileReporter {
+    /// Refuses a directory that holds another run's results unless `overwrite`.
+    pub fn create(dir: &Path, overwrite: bool) -> Result<Self> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
+        let log = dir.join("generations.jsonl");
+        if log.exists() && !overwrite {
+            bail!(
+                "{} already holds a run's results; choose another --out or pass --overwrite",
+                dir.display()
+            );
+        }
+        let generations = std::fs::File::create(&log)
+            .with_context(|| format!("cannot create {}", log.display()))?;
+        Ok(FileReporter {
+            dir: dir.to_path_buf(),
+            generations,
+            progress: std::io::stderr().is_terminal(),
+        })
+    }
+
+    fn clear_progress(&self) {
+        if self.progress {
+            eprint!("\r\x1b[2K");
+        }
+    }
+}
+
+/// Writes `contents` to `path` through a temporary file and a rename, so that a reader
+/// (or a crash) never sees half a file.
+fn write_atomically(path: &Path, contents: &str) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, contents)?;
+    std::fs::rename(&tmp, path)
+}
+
+fn report_error(what: &Path, err: impl std::fmt::Display) -> ReportError {
+    ReportError(format!("{}: {err}", what.display()))
+}
+
+impl Reporter for FileReporter {
+    fn start(&mut self, config: &RunConfig) -> Result<(), ReportError> {
+        let path = self.dir.join("config.toml");
+        write_atomically(&path, &config.to_toml()).map_err(|e| report_error(&path, e))
+    }
+
+    fn job_done(&mut self, generation: u32, done: usize, total: usize) {
+        if self.progress {
+            const WIDTH: usize = 30;
+            let filled = WIDTH * done / total.max(1);
+            eprint!(
+                "\r\x1b[2Kgeneration {generation} [{}{}] {done}/{total} jobs",
+                "#".repeat(filled),
+                " ".repeat(WIDTH - filled)
+            );
+        }
+    }
+
+    fn generation(
+        &mut self,
+        report: &GenerationReport,
+        wall_seconds: f64,
+        champion: &Individual,
+    ) -> Result<(), ReportError> {
+        self.clear_progress();
+        let mut line = serde_json::to_value(report).map_err(|e| ReportError(e.to_string()))?;
+        line["wall_seconds"] = serde_json::json!((wall_seconds * 1000.0).round() / 1000.0);
+        let path = self.dir.join("generations.jsonl");
+        writeln!(self.generations, "{line}")
+            .and_then(|()| self.generations.flush())
+            .map_err(|e| report_error(&path, e))?;
+        let champion_path = self.dir.join("champion.json");
+        write_atomically(&champion_path, &champion.genome.to_json())
+            .map_err(|e| report_error(&champion_path, e))?;
+        tracing::info!(
+            generation = report.generation,
+            best_error = report.best_error,
+            median_error = report.median_error,
+            best_id = report.best_id,
+            best_neurons = report.best_neurons,
+            best_weights = report.best_weights,
+            population = report.population,
+            jobs = report.jobs,
+            generation_fevals = report.generation_fevals,
+            fevals = report.fevals,
+            wall_seconds,
+            "generation finished"
+        );
+        Ok(())
+    }
+}

@@ -1,0 +1,156 @@
+//! `eant-master run`, as the built binary: its outputs, their determinism across thread
+//! counts, and refusals of bad settings.
+
+mod support;
+
+use std::path::{Path, PathBuf};
+
+use support::{master, scratch};
+
+/// A small, fast run: three generations, tiny budgets.
+const SMALL: &str = "generations = 3\nmax_population = 3\n[cmaes]\nmax_fevals = 120\n";
+
+fn out_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("eant-master-run-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn run_small(name: &str, threads: &str) -> PathBuf {
+    let config = scratch(&format!("{name}.toml"), SMALL);
+    let out = out_dir(name);
+    let result = master(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--seed",
+        "4",
+        "--threads",
+        threads,
+        "--out",
+        out.to_str().unwrap(),
+        "--log-format",
+        "json",
+    ]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let log = String::from_utf8(result.stderr).unwrap();
+    let generation_events = log
+        .lines()
+        .filter(|l| l.contains("\"generation finished\""))
+        .count();
+    assert_eq!(generation_events, 3, "one log event per generation:\n{log}");
+    out
+}
+
+/// generations.jsonl without its wall-clock field.
+fn generations_without_time(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("generations.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let mut value: serde_json::Value = serde_json::from_str(line).unwrap();
+            assert!(value["wall_seconds"].as_f64().unwrap() >= 0.0);
+            value.as_object_mut().unwrap().remove("wall_seconds");
+            value
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
+    let one = run_small("one-thread", "1");
+    let four = run_small("four-threads", "4");
+    let lines = generations_without_time(&one);
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines, generations_without_time(&four));
+    assert_eq!(lines[0]["generation"], 0);
+    let champion = std::fs::read_to_string(one.join("champion.json")).unwrap();
+    assert_eq!(
+        champion,
+        std::fs::read_to_string(four.join("champion.json")).unwrap()
+    );
+    // The effective config records the command line's seed over the file's settings.
+    let config = std::fs::read_to_string(one.join("config.toml")).unwrap();
+    assert!(
+        config.contains("seed = 4") && config.contains("max_fevals = 120"),
+        "{config}"
+    );
+
+    // The champion is a genome `eval` accepts, with the error the run reported.
+    let eval = master(&[
+        "eval",
+        one.join("champion.json").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    let said: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    let best = lines.last().unwrap()["best_error"].as_f64().unwrap();
+    let error = said["error"].as_f64().unwrap();
+    assert!(
+        (error - best).abs() <= 1e-9 * best,
+        "eval {error} vs run {best}"
+    );
+    assert!(best < 2721.0, "the run improved on no move: {best}");
+
+    // A second run into the same directory is refused rather than overwriting it.
+    let again = master(&["run", "--out", one.to_str().unwrap(), "--generations", "1"]);
+    assert!(!again.status.success());
+    let err = String::from_utf8(again.stderr).unwrap();
+    assert!(err.contains("already holds a run's results"), "{err}");
+}
+
+#[test]
+fn bad_settings_are_refused_naming_the_key() {
+    let cases = [
+        ("unknown.toml", "seed = 1\npopulation = 20\n", "population"),
+        (
+            "rate.toml",
+            "structural_mutation_rate = 1.5\n",
+            "structural_mutation_rate",
+        ),
+        (
+            "runs.toml",
+            "runs_per_individual = 0\n",
+            "runs_per_individual",
+        ),
+    ];
+    for (name, text, key) in cases {
+        let config = scratch(name, text);
+        let out = out_dir(name);
+        let result = master(&[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!result.status.success(), "{name} was accepted");
+        let err = String::from_utf8(result.stderr).unwrap();
+        assert!(err.contains(key) && err.contains(name), "{name}: {err}");
+        assert!(
+            !out.join("generations.jsonl").exists(),
+            "{name} started a run"
+        );
+    }
+    let zero = master(&[
+        "run",
+        "--generations",
+        "0",
+        "--out",
+        out_dir("zero").to_str().unwrap(),
+    ]);
+    assert!(!zero.status.success());
+    assert!(
+        String::from_utf8(zero.stderr)
+            .unwrap()
+            .contains("generations")
+    );
+}
