@@ -31,6 +31,8 @@ pub enum ExploreError {
     BadResult { individual: u64, reason: String },
     #[error("generation {generation}: {missing} of its jobs have no results yet")]
     Incomplete { generation: u32, missing: usize },
+    #[error("generation {generation} ended with no individual: every job failed")]
+    NoSurvivors { generation: u32 },
     #[error("making a child of individual {parent}: {source}")]
     Mutation {
         parent: u64,
@@ -243,6 +245,22 @@ impl Exploration {
         Ok(())
     }
 
+    /// Gives up on `individual`'s job (its attempts ran out): it contributes no result,
+    /// the worst fitness there is, and the generation goes on without it.
+    pub fn fail(&mut self, individual: u64) -> Result<(), ExploreError> {
+        let generation = self.generation;
+        let open = self.open.as_mut().ok_or(ExploreError::NoGenerationOpen)?;
+        let job = open.get_mut(&individual).ok_or(ExploreError::UnknownJob {
+            generation,
+            individual,
+        })?;
+        if job.results.is_some() {
+            return Err(ExploreError::DuplicateResults { individual });
+        }
+        job.results = Some(Vec::new());
+        Ok(())
+    }
+
     /// Ids of this generation's jobs still waiting for results.
     pub fn pending(&self) -> Vec<u64> {
         self.open
@@ -300,7 +318,9 @@ impl Exploration {
         self.fevals += generation_fevals;
         self.generation += 1;
 
-        let best = &self.population[0];
+        let Some(best) = self.population.first() else {
+            return Err(ExploreError::NoSurvivors { generation });
+        };
         let mut errors: Vec<f64> = self.population.iter().map(|i| i.error).collect();
         errors.sort_by(f64::total_cmp);
         let mid = errors.len() / 2;
@@ -463,6 +483,41 @@ mod tests {
         let report = exploration.finish_generation().unwrap();
         assert_eq!((report.generation, report.jobs), (0, 1));
         assert_eq!(report.fevals, report.generation_fevals);
+    }
+
+    #[test]
+    fn a_failed_job_contributes_nothing() {
+        let (task, mut exploration) = start(config());
+        let jobs = exploration.jobs_for_generation().unwrap();
+        exploration.fail(jobs[0].individual).unwrap();
+        assert!(matches!(
+            exploration.finish_generation(),
+            Err(ExploreError::NoSurvivors { generation: 0 })
+        ));
+        let (_, mut exploration) = start(config());
+        let jobs = exploration.jobs_for_generation().unwrap();
+        exploration
+            .accept(0, jobs[0].run_all(&task, 1).unwrap())
+            .unwrap();
+        exploration.finish_generation().unwrap();
+        let before: Vec<u64> = exploration.population().iter().map(|p| p.id).collect();
+        let jobs = exploration.jobs_for_generation().unwrap();
+        assert_eq!(jobs.len(), 2);
+        exploration.fail(jobs[0].individual).unwrap();
+        assert!(matches!(
+            exploration.fail(jobs[0].individual),
+            Err(ExploreError::DuplicateResults { .. })
+        ));
+        exploration
+            .accept(jobs[1].individual, jobs[1].run_all(&task, 1).unwrap())
+            .unwrap();
+        exploration.finish_generation().unwrap();
+        let after: Vec<u64> = exploration.population().iter().map(|p| p.id).collect();
+        assert!(!after.contains(&jobs[0].individual), "{after:?}");
+        assert!(
+            before.iter().all(|id| after.contains(id)),
+            "{before:?} → {after:?}"
+        );
     }
 
     #[test]

@@ -1,6 +1,9 @@
 //! `eant-master`: the main job and the tools around it.
 
+mod cluster;
+mod coordinator;
 mod run;
+mod scheduler;
 mod tools;
 
 use std::path::PathBuf;
@@ -91,6 +94,20 @@ enum Command {
         /// Threads for the optimisations (default: every core).
         #[arg(long)]
         threads: Option<usize>,
+        /// In-process workers on loopback (default: one per thread); 0 waits for
+        /// external `eant-worker`s.
+        #[arg(long)]
+        workers: Option<usize>,
+        /// The address the master listens on.
+        #[arg(long, default_value = "127.0.0.1:50051")]
+        listen: std::net::SocketAddr,
+        /// Run the engine in this process, without the cluster.
+        #[arg(long)]
+        in_process: bool,
+        /// How long a worker's lease on a job lasts without renewal, in milliseconds;
+        /// workers heartbeat six times per lease.
+        #[arg(long, default_value_t = 30_000)]
+        lease_ttl_ms: u64,
     },
     /// Print the error of each baseline controller on the servo task.
     Baseline {
@@ -160,6 +177,10 @@ fn run(cli: Cli) -> Result<()> {
             out,
             overwrite,
             threads,
+            workers,
+            listen,
+            in_process,
+            lease_ttl_ms,
         } => {
             let threads = threads
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -174,6 +195,10 @@ fn run(cli: Cli) -> Result<()> {
                 out,
                 overwrite,
                 threads,
+                listen,
+                workers,
+                in_process,
+                lease_ttl: std::time::Duration::from_millis(lease_ttl_ms.max(100)),
             })?;
         }
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,

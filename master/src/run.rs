@@ -23,6 +23,13 @@ pub struct RunArgs {
     pub out: PathBuf,
     pub overwrite: bool,
     pub threads: usize,
+    /// Where the master listens (loopback by default).
+    pub listen: std::net::SocketAddr,
+    /// In-process workers; `None`: one per thread; 0: wait for external workers.
+    pub workers: Option<usize>,
+    /// Run the engine in this process without the cluster (the reference for tests).
+    pub in_process: bool,
+    pub lease_ttl: std::time::Duration,
 }
 
 /// The configuration file (or the defaults), then the command line's overrides.
@@ -52,6 +59,12 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let config = effective_config(args)?;
     let task = ServoTask::new(PoseSet::Test);
     let initial = Genome::minimal(task.inputs(), task.outputs())?;
+    if !args.listen.ip().is_loopback() {
+        bail!(
+            "refusing to listen on {} without a token: bind a loopback address (the default)",
+            args.listen
+        );
+    }
     let mut reporter = FileReporter::create(&args.out, args.overwrite)?;
     tracing::info!(
         out = %args.out.display(),
@@ -63,7 +76,31 @@ pub fn run(args: &RunArgs) -> Result<()> {
         fingerprint = %task.fingerprint(),
         "run started"
     );
-    let summary = run_in_process(&task, config, initial, args.threads, &mut reporter)?;
+    let summary = if args.in_process {
+        run_in_process(&task, config, initial, args.threads, &mut reporter)?
+    } else {
+        let task: std::sync::Arc<dyn Task> = std::sync::Arc::new(task);
+        let spec = eant_proto::v1::TaskSpec {
+            name: "servo".into(),
+            pose_set: PoseSet::Test.name().into(),
+        };
+        let options = crate::cluster::ClusterOptions {
+            listen: args.listen,
+            embedded_workers: args.workers.unwrap_or(args.threads),
+            hub: crate::coordinator::HubSettings::for_lease(args.lease_ttl),
+        };
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .context("starting the runtime")?;
+        runtime.block_on(crate::cluster::run(
+            task,
+            spec,
+            config,
+            options,
+            &mut reporter,
+        ))?
+    };
     reporter.clear_progress();
     tracing::info!(
         champion = summary.champion.id,

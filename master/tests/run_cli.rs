@@ -16,10 +16,12 @@ fn out_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn run_small(name: &str, threads: &str) -> PathBuf {
+/// A small run on `threads` threads: by default one embedded worker per thread on a
+/// loopback ephemeral port; `extra` adds flags (e.g. `--in-process`).
+fn run_small(name: &str, threads: &str, extra: &[&str]) -> PathBuf {
     let config = scratch(&format!("{name}.toml"), SMALL);
     let out = out_dir(name);
-    let result = master(&[
+    let mut args = vec![
         "run",
         "--config",
         config.to_str().unwrap(),
@@ -29,9 +31,13 @@ fn run_small(name: &str, threads: &str) -> PathBuf {
         threads,
         "--out",
         out.to_str().unwrap(),
+        "--listen",
+        "127.0.0.1:0",
         "--log-format",
         "json",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let result = master(&args);
     assert!(
         result.status.success(),
         "{}",
@@ -62,17 +68,25 @@ fn generations_without_time(dir: &Path) -> Vec<serde_json::Value> {
 
 #[test]
 fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
-    let one = run_small("one-thread", "1");
-    let four = run_small("four-threads", "4");
+    // In process on 1 and 4 threads, and on the cluster with 1 and 2 embedded workers.
+    let one = run_small("one-thread", "1", &["--in-process"]);
+    let four = run_small("four-threads", "4", &["--in-process"]);
+    let one_worker = run_small("one-worker", "1", &[]);
+    let two_workers = run_small("two-workers", "2", &[]);
     let lines = generations_without_time(&one);
     assert_eq!(lines.len(), 3);
-    assert_eq!(lines, generations_without_time(&four));
     assert_eq!(lines[0]["generation"], 0);
     let champion = std::fs::read_to_string(one.join("champion.json")).unwrap();
-    assert_eq!(
-        champion,
-        std::fs::read_to_string(four.join("champion.json")).unwrap()
-    );
+    for other in [&four, &one_worker, &two_workers] {
+        assert_eq!(
+            lines,
+            generations_without_time(other),
+            "{}",
+            other.display()
+        );
+        let theirs = std::fs::read_to_string(other.join("champion.json")).unwrap();
+        assert_eq!(champion, theirs, "{}", other.display());
+    }
     // The effective config records the command line's seed over the file's settings.
     let config = std::fs::read_to_string(one.join("config.toml")).unwrap();
     assert!(
@@ -101,7 +115,14 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
     assert!(best < 2721.0, "the run improved on no move: {best}");
 
     // A second run into the same directory is refused rather than overwriting it.
-    let again = master(&["run", "--out", one.to_str().unwrap(), "--generations", "1"]);
+    let again = master(&[
+        "run",
+        "--in-process",
+        "--out",
+        one.to_str().unwrap(),
+        "--generations",
+        "1",
+    ]);
     assert!(!again.status.success());
     let err = String::from_utf8(again.stderr).unwrap();
     assert!(err.contains("already holds a run's results"), "{err}");

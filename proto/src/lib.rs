@@ -1,10 +1,12 @@
-//! Generated types of the `eant.v1` protocol (see `eant.proto`).
+//! Generated types of the `eant.v1` protocol (see `eant.proto`), and their checked
+//! conversions to and from the engine's types.
 
-#![allow(clippy::all, missing_docs)]
+pub mod convert;
 
 /// The protocol version a worker must announce to register.
 pub const PROTOCOL_VERSION: u32 = 1;
 
+#[allow(clippy::all, missing_docs)]
 pub mod v1 {
     tonic::include_proto!("eant.v1");
 }

@@ -1,8 +1,16 @@
-//! `eant-worker`: joins a master and runs its jobs.
+//! `eant-worker`: joins a master and runs its jobs until the run ends or it is stopped
+//! (SIGTERM or Ctrl-C: it stops pulling, finishes the jobs it holds, and deregisters).
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{Parser, ValueEnum};
+use eant_worker::WorkerOptions;
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LogFormat {
+    Text,
+    Json,
+}
 
 #[derive(Parser)]
 #[command(name = "eant-worker", version, about = "An EANT worker")]
@@ -10,14 +18,81 @@ struct Cli {
     /// The master's URL, e.g. http://127.0.0.1:50051.
     #[arg(long)]
     master: String,
+    /// Jobs held at once.
+    #[arg(long, default_value_t = 1)]
+    slots: usize,
+    /// Threads for the optimisations (default: every core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// How this worker appears in the master's logs and status (default: host-pid).
+    #[arg(long)]
+    name: Option<String>,
+    #[arg(long, value_enum, default_value = "text")]
+    log_format: LogFormat,
+}
+
+async fn stop_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = term.recv() => {}
+                    _ = tokio::signal::ctrl_c() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+    tracing::info!("stop requested: finishing the jobs held, then leaving");
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    eprintln!(
-        "eant-worker: cannot join {}: this build has no cluster protocol yet (protocol version {})",
-        cli.master,
-        eant_proto::PROTOCOL_VERSION
-    );
-    ExitCode::FAILURE
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let logs = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    match cli.log_format {
+        LogFormat::Text => logs.init(),
+        LogFormat::Json => logs.json().init(),
+    }
+    let threads = cli
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let name = cli.name.unwrap_or_else(|| {
+        let host = std::fs::read_to_string("/etc/hostname").unwrap_or_else(|_| "worker".into());
+        format!("{}-{}", host.trim(), std::process::id())
+    });
+    let options = WorkerOptions {
+        master: cli.master,
+        name,
+        slots: cli.slots,
+        threads,
+    };
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(runtime) => runtime,
+        Err(err) => {
+            eprintln!("eant-worker: cannot start the runtime: {err}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(eant_worker::run(options, stop_signal())) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("eant-worker: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -1,0 +1,143 @@
+//! A run on the cluster: the gRPC server, its lease reaper, optional embedded workers on
+//! loopback, and the generation loop that drives the engine's `Exploration` through the
+//! hub. Results are merged by individual id, so the champion is the in-process one.
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use eant_common::config::RunConfig;
+use eant_common::driver::{Reporter, RunSummary};
+use eant_common::explore::Exploration;
+use eant_common::genome::Genome;
+use eant_common::task::Task;
+use eant_proto::v1::{self, coordinator_server::CoordinatorServer};
+use eant_worker::{MAX_MESSAGE_BYTES, WorkerOptions};
+use tonic::transport::Server;
+use tonic::transport::server::TcpIncoming;
+
+use crate::coordinator::{CoordinatorService, Hub, HubSettings, Summary};
+
+pub struct ClusterOptions {
+    pub listen: SocketAddr,
+    /// In-process workers on loopback (0: wait for external ones).
+    pub embedded_workers: usize,
+    pub hub: HubSettings,
+}
+
+/// A run id from the seed and the start time: distinct between runs, not used by any
+/// random stream.
+fn run_id(config: &RunConfig) -> String {
+    let started = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    format!("run-{started}-s{}", config.seed)
+}
+
+/// Runs EANT on the cluster until the configuration's stop.
+pub async fn run(
+    task: Arc<dyn Task>,
+    spec: v1::TaskSpec,
+    config: RunConfig,
+    options: ClusterOptions,
+    reporter: &mut dyn Reporter,
+) -> Result<RunSummary> {
+    let started = Instant::now();
+    let initial = Genome::minimal(task.inputs(), task.outputs())?;
+    let mut exploration = Exploration::new(config.clone(), initial)?;
+    let hub = Hub::new(
+        run_id(&config),
+        Arc::clone(&task),
+        spec,
+        options.hub.clone(),
+    );
+
+    let listener = tokio::net::TcpListener::bind(options.listen)
+        .await
+        .with_context(|| format!("cannot listen on {}", options.listen))?;
+    let address = listener.local_addr()?;
+    let (stop_server, server_stopped) = tokio::sync::oneshot::channel::<()>();
+    let service = CoordinatorServer::new(CoordinatorService::new(Arc::clone(&hub)))
+        .max_decoding_message_size(MAX_MESSAGE_BYTES)
+        .max_encoding_message_size(MAX_MESSAGE_BYTES);
+    let server = tokio::spawn(
+        Server::builder()
+            .http2_keepalive_interval(Some(std::time::Duration::from_secs(20)))
+            .add_service(service)
+            .serve_with_incoming_shutdown(TcpIncoming::from(listener), async {
+                let _ = server_stopped.await;
+            }),
+    );
+    tracing::info!(run_id = hub.run_id(), %address, workers = options.embedded_workers, "master listening");
+    let reaper = {
+        let hub = Arc::clone(&hub);
+        let period = options.hub.lease_ttl / 4;
+        tokio::spawn(async move {
+            loop {
+                tokio::time::sleep(period).await;
+                hub.reap();
+            }
+        })
+    };
+    let workers: Vec<_> = (0..options.embedded_workers)
+        .map(|i| {
+            let options = WorkerOptions {
+                master: format!("http://{address}"),
+                name: format!("embedded-{i}"),
+                slots: 1,
+                threads: 1,
+            };
+            tokio::spawn(eant_worker::run(options, std::future::pending()))
+        })
+        .collect();
+
+    reporter.start(exploration.config())?;
+    while !exploration.is_finished() {
+        hub.start_generation(exploration.jobs_for_generation()?);
+        for (individual, results) in hub.generation_outcomes().await {
+            match results {
+                Some(results) => exploration.accept(individual, results)?,
+                None => exploration.fail(individual)?,
+            }
+        }
+        let report = exploration.finish_generation()?;
+        hub.set_summary(Summary {
+            generation: report.generation,
+            best_error: report.best_error,
+            median_error: report.median_error,
+            population: report.population as u32,
+        });
+        let champion = exploration
+            .champion()
+            .expect("a finished generation has a population");
+        reporter.generation(&report, started.elapsed().as_secs_f64(), champion)?;
+    }
+    hub.finish();
+    hub.wait_for_workers_to_leave(options.hub.max_wait + options.hub.lease_ttl)
+        .await;
+    for worker in workers {
+        match worker.await {
+            Ok(Ok(())) => {}
+            Ok(Err(err)) => {
+                tracing::warn!(error = %format!("{err:#}"), "an embedded worker failed")
+            }
+            Err(err) => tracing::warn!(error = %err, "an embedded worker panicked"),
+        }
+    }
+    reaper.abort();
+    let _ = stop_server.send(());
+    server
+        .await
+        .context("the server task")?
+        .context("the server")?;
+    let champion = exploration
+        .champion()
+        .expect("a finished run has a population")
+        .clone();
+    Ok(RunSummary {
+        champion,
+        generations: exploration.generation(),
+        fevals: exploration.fevals(),
+    })
+}

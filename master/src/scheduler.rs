@@ -1,0 +1,366 @@
+//! The master's job book-keeping for one generation (design section 6): a queue of jobs,
+//! leases held by workers until a deadline, renewal, a reaper that puts expired jobs back
+//! with attempt + 1, and idempotent completion. Pure logic with the time passed in, so
+//! that tests can drive it without a clock or a network.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::time::{Duration, Instant};
+
+use eant_common::exploit::{ExploitJob, RunResult};
+
+#[derive(Clone, Debug, PartialEq)]
+enum State {
+    Queued,
+    Leased {
+        worker: u64,
+        deadline: Instant,
+    },
+    Done(Vec<RunResult>),
+    /// Attempts exhausted: the individual contributes no result to selection.
+    Failed,
+}
+
+#[derive(Clone, Debug)]
+struct Entry {
+    job: ExploitJob,
+    attempt: u32,
+    state: State,
+}
+
+/// What became of a completion attempt.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Completion {
+    /// The job is leased to this worker with this attempt: verify the results, then call
+    /// `accept` or `reject`.
+    Current,
+    /// The job already has its results (a duplicate, or a re-run finished first).
+    AlreadyDone,
+    /// The attempt is not the current one, or the job is not leased to this worker.
+    Stale,
+    /// No such job in this generation.
+    Unknown,
+}
+
+/// A lease that ran out, or a job taken back from a worker that left.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Requeued {
+    pub job_id: u64,
+    pub worker: u64,
+    /// The attempt the job will run as next; none when attempts are exhausted.
+    pub next_attempt: Option<u32>,
+}
+
+#[derive(Debug)]
+pub struct Scheduler {
+    ttl: Duration,
+    max_attempts: u32,
+    next_job_id: u64,
+    queue: VecDeque<u64>,
+    jobs: BTreeMap<u64, Entry>,
+}
+
+impl Scheduler {
+    pub fn new(ttl: Duration, max_attempts: u32) -> Self {
+        Scheduler {
+            ttl,
+            max_attempts: max_attempts.max(1),
+            next_job_id: 1,
+            queue: VecDeque::new(),
+            jobs: BTreeMap::new(),
+        }
+    }
+
+    /// Replaces the book with a new generation's jobs, all queued at attempt 0.
+    pub fn start_generation(&mut self, jobs: Vec<ExploitJob>) {
+        self.queue.clear();
+        self.jobs.clear();
+        for job in jobs {
+            let id = self.next_job_id;
+            self.next_job_id += 1;
+            self.queue.push_back(id);
+            self.jobs.insert(
+                id,
+                Entry {
+                    job,
+                    attempt: 0,
+                    state: State::Queued,
+                },
+            );
+        }
+    }
+
+    /// Leases up to `max` queued jobs to `worker` until `now` + TTL.
+    pub fn lease(&mut self, worker: u64, max: usize, now: Instant) -> Vec<(u64, u32, ExploitJob)> {
+        let mut leased = Vec::new();
+        while leased.len() < max {
+            let Some(id) = self.queue.pop_front() else {
+                break;
+            };
+            let entry = self.jobs.get_mut(&id).expect("queued jobs exist");
+            entry.state = State::Leased {
+                worker,
+                deadline: now + self.ttl,
+            };
+            leased.push((id, entry.attempt, entry.job.clone()));
+        }
+        leased
+    }
+
+    /// Extends `worker`'s leases on `running`; returns the ids among them the worker
+    /// should cancel (not, or no longer, its jobs).
+    pub fn renew(&mut self, worker: u64, running: &[u64], now: Instant) -> Vec<u64> {
+        let mut cancel = Vec::new();
+        for id in running {
+            match self.jobs.get_mut(id).map(|e| &mut e.state) {
+                Some(State::Leased {
+                    worker: w,
+                    deadline,
+                }) if *w == worker => {
+                    *deadline = now + self.ttl;
+                }
+                _ => cancel.push(*id),
+            }
+        }
+        cancel
+    }
+
+    /// Extends every lease `worker` holds (its `NextJob` call shows it is alive).
+    pub fn renew_all(&mut self, worker: u64, now: Instant) {
+        for entry in self.jobs.values_mut() {
+            if let State::Leased {
+                worker: w,
+                deadline,
+            } = &mut entry.state
+                && *w == worker
+            {
+                *deadline = now + self.ttl;
+            }
+        }
+    }
+
+    fn requeue(&mut self, id: u64, worker: u64) -> Requeued {
+        let entry = self.jobs.get_mut(&id).expect("requeued jobs exist");
+        entry.attempt += 1;
+        let next_attempt = if entry.attempt < self.max_attempts {
+            entry.state = State::Queued;
+            self.queue.push_back(id);
+            Some(entry.attempt)
+        } else {
+            entry.state = State::Failed;
+            None
+        };
+        Requeued {
+            job_id: id,
+            worker,
+            next_attempt,
+        }
+    }
+
+    /// Takes back every lease whose deadline has passed.
+    pub fn reap(&mut self, now: Instant) -> Vec<Requeued> {
+        let expired: Vec<(u64, u64)> = self
+            .jobs
+            .iter()
+            .filter_map(|(&id, e)| match e.state {
+                State::Leased { worker, deadline } if deadline <= now => Some((id, worker)),
+                _ => None,
+            })
+            .collect();
+        expired
+            .into_iter()
+            .map(|(id, worker)| self.requeue(id, worker))
+            .collect()
+    }
+
+    /// Takes back every lease of a worker that left or was lost.
+    pub fn release_worker(&mut self, worker: u64) -> Vec<Requeued> {
+        let held: Vec<u64> = self
+            .jobs
+            .iter()
+            .filter(|(_, e)| matches!(e.state, State::Leased { worker: w, .. } if w == worker))
+            .map(|(&id, _)| id)
+            .collect();
+        held.into_iter()
+            .map(|id| self.requeue(id, worker))
+            .collect()
+    }
+
+    /// Whether `worker`'s results for (`job_id`, `attempt`) are the ones awaited.
+    pub fn check_completion(&self, job_id: u64, attempt: u32, worker: u64) -> Completion {
+        match self.jobs.get(&job_id) {
+            None => Completion::Unknown,
+            Some(Entry {
+                state: State::Done(_),
+                ..
+            }) => Completion::AlreadyDone,
+            Some(Entry {
+                state: State::Leased { worker: w, .. },
+                attempt: a,
+                ..
+            }) if *w == worker && *a == attempt => Completion::Current,
+            Some(_) => Completion::Stale,
+        }
+    }
+
+    /// The job being completed, for verification.
+    pub fn job(&self, job_id: u64) -> Option<&ExploitJob> {
+        self.jobs.get(&job_id).map(|e| &e.job)
+    }
+
+    /// Records verified results; the first valid result wins.
+    pub fn accept(&mut self, job_id: u64, results: Vec<RunResult>) {
+        if let Some(entry) = self.jobs.get_mut(&job_id)
+            && !matches!(entry.state, State::Done(_))
+        {
+            entry.state = State::Done(results);
+        }
+    }
+
+    /// Results that failed verification: the job runs again (with attempt + 1).
+    pub fn reject(&mut self, job_id: u64, worker: u64) -> Requeued {
+        self.requeue(job_id, worker)
+    }
+
+    pub fn queued(&self) -> usize {
+        self.queue.len()
+    }
+
+    pub fn running(&self) -> usize {
+        self.jobs
+            .values()
+            .filter(|e| matches!(e.state, State::Leased { .. }))
+            .count()
+    }
+
+    pub fn running_for(&self, worker: u64) -> usize {
+        self.jobs
+            .values()
+            .filter(|e| matches!(e.state, State::Leased { worker: w, .. } if w == worker))
+            .count()
+    }
+
+    /// Every job has its results or has exhausted its attempts.
+    pub fn generation_done(&self) -> bool {
+        self.jobs
+            .values()
+            .all(|e| matches!(e.state, State::Done(_) | State::Failed))
+    }
+
+    /// The generation's outcome, by individual id: results, or none for a failed job.
+    pub fn take_outcomes(&mut self) -> Vec<(u64, Option<Vec<RunResult>>)> {
+        let jobs = std::mem::take(&mut self.jobs);
+        self.queue.clear();
+        jobs.into_values()
+            .map(|e| {
+                let results = match e.state {
+                    State::Done(results) => Some(results),
+                    _ => None,
+                };
+                (e.job.individual, results)
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eant_common::config::RunConfig;
+    use eant_common::exploit::ExploitSettings;
+    use eant_common::genome::Genome;
+    use eant_common::optim::Termination;
+
+    fn job(individual: u64) -> ExploitJob {
+        ExploitJob {
+            generation: 1,
+            individual,
+            parent: None,
+            genome: Genome::minimal(2, 1).unwrap(),
+            settings: ExploitSettings::from_config(&RunConfig::default()),
+            run_seed: 1,
+        }
+    }
+
+    fn results() -> Vec<RunResult> {
+        vec![RunResult {
+            run: 0,
+            weights: vec![0.0, 0.0],
+            error: 1.0,
+            fevals: 1,
+            iterations: 0,
+            termination: Termination::MaxFevals,
+        }]
+    }
+
+    const TTL: Duration = Duration::from_secs(10);
+
+    #[test]
+    fn leases_expire_and_requeue_until_attempts_run_out() {
+        let t0 = Instant::now();
+        let mut s = Scheduler::new(TTL, 2);
+        s.start_generation(vec![job(7), job(8)]);
+        let leased = s.lease(1, 5, t0);
+        assert_eq!(
+            leased.iter().map(|l| (l.0, l.1)).collect::<Vec<_>>(),
+            vec![(1, 0), (2, 0)]
+        );
+        assert_eq!((s.queued(), s.running()), (0, 2));
+        // Renewal keeps job 1 alive; job 2's lease runs out.
+        assert!(s.renew(1, &[1], t0 + Duration::from_secs(8)).is_empty());
+        let reaped = s.reap(t0 + Duration::from_secs(11));
+        assert_eq!(
+            reaped,
+            vec![Requeued {
+                job_id: 2,
+                worker: 1,
+                next_attempt: Some(1)
+            }]
+        );
+        // A late completion of the expired attempt is stale; the re-run is current.
+        assert_eq!(s.check_completion(2, 0, 1), Completion::Stale);
+        let again = s.lease(2, 1, t0 + Duration::from_secs(11));
+        assert_eq!((again[0].0, again[0].1), (2, 1));
+        assert_eq!(s.check_completion(2, 1, 2), Completion::Current);
+        // The second expiry exhausts the attempts: the job fails, the generation can end.
+        let reaped = s.reap(t0 + Duration::from_secs(30));
+        assert!(reaped.contains(&Requeued {
+            job_id: 2,
+            worker: 2,
+            next_attempt: None
+        }));
+        assert_eq!(s.check_completion(3, 0, 1), Completion::Unknown);
+        assert!(!s.generation_done());
+        s.accept(1, results());
+        assert!(s.generation_done());
+        let outcomes = s.take_outcomes();
+        assert_eq!(outcomes, vec![(7, Some(results())), (8, None)]);
+    }
+
+    #[test]
+    fn completion_is_idempotent_and_rejection_reruns() {
+        let t0 = Instant::now();
+        let mut s = Scheduler::new(TTL, 4);
+        s.start_generation(vec![job(3)]);
+        let id = s.lease(1, 1, t0)[0].0;
+        assert_eq!(
+            s.check_completion(id, 0, 9),
+            Completion::Stale,
+            "not this worker's job"
+        );
+        assert_eq!(s.check_completion(id, 0, 1), Completion::Current);
+        let requeued = s.reject(id, 1);
+        assert_eq!(requeued.next_attempt, Some(1));
+        assert_eq!(s.queued(), 1);
+        let (id, attempt, _) = s.lease(2, 1, t0).remove(0);
+        assert_eq!(s.check_completion(id, attempt, 2), Completion::Current);
+        s.accept(id, results());
+        assert_eq!(s.check_completion(id, attempt, 2), Completion::AlreadyDone);
+        // A worker that leaves gives its leases back; renewing an unknown job cancels it.
+        s.start_generation(vec![job(4), job(5)]);
+        s.lease(3, 2, t0);
+        assert_eq!(s.renew(3, &[99], t0), vec![99]);
+        assert_eq!(s.running_for(3), 2);
+        assert_eq!(s.release_worker(3).len(), 2);
+        assert_eq!((s.queued(), s.running()), (2, 0));
+    }
+}

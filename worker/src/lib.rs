@@ -1,0 +1,239 @@
+//! The worker (design section 6): registers with a master, builds the task it is told to
+//! and checks its fingerprint, pulls jobs, runs each job's optimisations on dedicated
+//! threads (never on the tokio runtime), heartbeats from an independent task, and
+//! completes. On shutdown it stops pulling, finishes the jobs it holds, and deregisters.
+
+use std::collections::BTreeSet;
+use std::future::Future;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use eant_common::exploit::RunResult;
+use eant_common::genome::MAX_GENES;
+use eant_common::servo::{PoseSet, ServoTask};
+use eant_common::task::Task;
+use eant_proto::PROTOCOL_VERSION;
+use eant_proto::convert::{job_from_wire, result_to_wire};
+use eant_proto::v1::{self, coordinator_client::CoordinatorClient};
+use tokio::sync::{Semaphore, mpsc};
+use tonic::transport::{Channel, Endpoint};
+
+/// The largest message either side accepts (design section 6).
+pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
+
+#[derive(Clone, Debug)]
+pub struct WorkerOptions {
+    /// The master's URL, e.g. `http://127.0.0.1:50051`.
+    pub master: String,
+    pub name: String,
+    /// Jobs held at once.
+    pub slots: usize,
+    /// Threads for the optimisations, shared by the slots.
+    pub threads: usize,
+}
+
+/// Builds the task a master names; the fingerprint check then proves it is the same.
+pub fn build_task(spec: &v1::TaskSpec) -> Result<Arc<dyn Task>> {
+    let set = match spec.pose_set.as_str() {
+        "test" => PoseSet::Test,
+        "train" => PoseSet::Train,
+        other => bail!("the master asks for pose set {other:?}; this worker knows test and train"),
+    };
+    match spec.name.as_str() {
+        "servo" => Ok(Arc::new(ServoTask::new(set))),
+        other => bail!("the master asks for task {other:?}; this worker knows servo"),
+    }
+}
+
+async fn connect(master: &str) -> Result<Channel> {
+    let endpoint = Endpoint::from_shared(master.to_string())
+        .with_context(|| format!("{master} is not a valid URL"))?
+        .connect_timeout(Duration::from_secs(5))
+        .http2_keep_alive_interval(Duration::from_secs(20))
+        .keep_alive_while_idle(true);
+    let mut delay = Duration::from_millis(100);
+    loop {
+        match endpoint.connect().await {
+            Ok(channel) => return Ok(channel),
+            Err(err) => {
+                tracing::warn!(master, error = %err, retry_in_ms = delay.as_millis() as u64, "master unreachable");
+                tokio::time::sleep(delay).await;
+                delay = (delay * 2).min(Duration::from_secs(10));
+            }
+        }
+    }
+}
+
+fn client(channel: Channel) -> CoordinatorClient<Channel> {
+    CoordinatorClient::new(channel)
+        .max_decoding_message_size(MAX_MESSAGE_BYTES)
+        .max_encoding_message_size(MAX_MESSAGE_BYTES)
+}
+
+/// A finished job on its way to `Complete`; its slot is freed once it is sent.
+struct Finished {
+    job_id: u64,
+    attempt: u32,
+    results: Vec<RunResult>,
+    _slot: tokio::sync::OwnedSemaphorePermit,
+}
+
+/// Runs a worker until the master's run ends or `shutdown` resolves.
+pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> Result<()> {
+    let mut shutdown = std::pin::pin!(shutdown);
+    let channel = tokio::select! {
+        channel = connect(&options.master) => channel?,
+        () = &mut shutdown => return Ok(()),
+    };
+    let mut rpc = client(channel);
+    let slots = options.slots.max(1);
+    let reply = rpc
+        .register(v1::RegisterRequest {
+            protocol_version: PROTOCOL_VERSION,
+            worker_name: options.name.clone(),
+            slots: slots as u32,
+            task_fingerprint: String::new(),
+        })
+        .await
+        .context("registering with the master")?
+        .into_inner();
+    let worker_id = reply.worker_id;
+    let spec = reply.task.context("the master sent no task spec")?;
+    let task = tokio::task::spawn_blocking(move || build_task(&spec)).await??;
+    let fingerprint = task.fingerprint();
+    tracing::info!(worker = worker_id, run_id = %reply.run_id, task = task.name(), %fingerprint, "registered");
+
+    let running: Arc<Mutex<BTreeSet<u64>>> = Arc::default();
+    let heartbeat = {
+        let (mut rpc, running) = (rpc.clone(), Arc::clone(&running));
+        let interval = Duration::from_millis(reply.heartbeat_interval_ms.max(100));
+        tokio::spawn(async move {
+            let mut ticks = tokio::time::interval(interval);
+            loop {
+                ticks.tick().await;
+                let running_job_ids = running
+                    .lock()
+                    .expect("no panics holding it")
+                    .iter()
+                    .copied()
+                    .collect();
+                if let Err(err) = rpc
+                    .heartbeat(v1::HeartbeatRequest {
+                        worker_id,
+                        running_job_ids,
+                    })
+                    .await
+                {
+                    tracing::warn!(worker = worker_id, error = %err, "heartbeat failed");
+                }
+            }
+        })
+    };
+    let (done_tx, mut done_rx) = mpsc::unbounded_channel::<Finished>();
+    let completer = {
+        let (mut rpc, running) = (rpc.clone(), Arc::clone(&running));
+        tokio::spawn(async move {
+            while let Some(done) = done_rx.recv().await {
+                let request = v1::CompleteRequest {
+                    worker_id,
+                    job_id: done.job_id,
+                    attempt: done.attempt,
+                    results: done.results.iter().map(result_to_wire).collect(),
+                };
+                match rpc.complete(request).await {
+                    Ok(reply) if !reply.get_ref().accepted => {
+                        tracing::warn!(worker = worker_id, job = done.job_id, reason = %reply.get_ref().reason, "result not accepted");
+                    }
+                    Ok(_) => {
+                        tracing::debug!(worker = worker_id, job = done.job_id, "job completed")
+                    }
+                    Err(err) => {
+                        tracing::warn!(worker = worker_id, job = done.job_id, error = %err, "completing failed")
+                    }
+                }
+                running
+                    .lock()
+                    .expect("no panics holding it")
+                    .remove(&done.job_id);
+            }
+        })
+    };
+
+    let free = Arc::new(Semaphore::new(slots));
+    let threads_per_job = (options.threads / slots).max(1);
+    loop {
+        let first = tokio::select! {
+            permit = Arc::clone(&free).acquire_owned() => permit.expect("never closed"),
+            () = &mut shutdown => break,
+        };
+        let mut permits = vec![first];
+        while let Ok(more) = Arc::clone(&free).try_acquire_owned() {
+            permits.push(more);
+        }
+        let request = v1::NextJobRequest {
+            worker_id,
+            free_slots: permits.len() as u32,
+            wait_ms: 10_000,
+            task_fingerprint: fingerprint.clone(),
+        };
+        let reply = tokio::select! {
+            reply = rpc.next_job(request) => reply,
+            () = &mut shutdown => break,
+        };
+        let reply = match reply {
+            Ok(reply) => reply.into_inner(),
+            Err(status) if status.code() == tonic::Code::Unavailable => {
+                tracing::warn!(worker = worker_id, error = %status, "master unavailable; retrying");
+                tokio::time::sleep(Duration::from_secs(1)).await;
+                continue;
+            }
+            Err(status) => {
+                heartbeat.abort();
+                return Err(status).context("asking for jobs");
+            }
+        };
+        if reply.finished {
+            tracing::info!(worker = worker_id, "the run is over");
+            break;
+        }
+        for job in reply.jobs {
+            let slot = permits.pop().expect("no more jobs than free slots");
+            running
+                .lock()
+                .expect("no panics holding it")
+                .insert(job.job_id);
+            let (job_id, attempt) = (job.job_id, job.attempt);
+            let (task, done_tx) = (Arc::clone(&task), done_tx.clone());
+            // A dedicated thread: optimisations never run on the runtime.
+            std::thread::spawn(move || {
+                let results = match job_from_wire(&job, MAX_GENES) {
+                    Ok((_, _, exploit)) => exploit.run_all(task.as_ref(), threads_per_job).unwrap_or_else(|err| {
+                        tracing::error!(worker = worker_id, job = job_id, error = %err, "job failed");
+                        Vec::new()
+                    }),
+                    Err(err) => {
+                        tracing::error!(worker = worker_id, job = job_id, error = %err, "malformed job");
+                        Vec::new()
+                    }
+                };
+                // An empty result set is rejected by the master, which re-queues the job.
+                let _ = done_tx.send(Finished {
+                    job_id,
+                    attempt,
+                    results,
+                    _slot: slot,
+                });
+            });
+        }
+    }
+    // Finish what we hold (its results are still useful), then leave.
+    drop(done_tx);
+    completer.await.ok();
+    heartbeat.abort();
+    rpc.deregister(v1::DeregisterRequest { worker_id })
+        .await
+        .ok();
+    tracing::info!(worker = worker_id, "deregistered");
+    Ok(())
+}
