@@ -12,8 +12,10 @@ use eant_common::driver::{Reporter, RunSummary};
 use eant_common::explore::Exploration;
 use eant_common::genome::Genome;
 use eant_common::task::Task;
+use eant_proto::auth::RequireToken;
 use eant_proto::v1::{self, coordinator_server::CoordinatorServer};
 use eant_worker::{MAX_MESSAGE_BYTES, WorkerOptions};
+use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Server;
 use tonic::transport::server::TcpIncoming;
 
@@ -24,6 +26,8 @@ pub struct ClusterOptions {
     /// In-process workers on loopback (0: wait for external ones).
     pub embedded_workers: usize,
     pub hub: HubSettings,
+    /// The token workers must present (none: loopback only).
+    pub token: Option<String>,
 }
 
 /// A run id from the seed and the start time: distinct between runs, not used by any
@@ -58,9 +62,12 @@ pub async fn run(
         .with_context(|| format!("cannot listen on {}", options.listen))?;
     let address = listener.local_addr()?;
     let (stop_server, server_stopped) = tokio::sync::oneshot::channel::<()>();
-    let service = CoordinatorServer::new(CoordinatorService::new(Arc::clone(&hub)))
-        .max_decoding_message_size(MAX_MESSAGE_BYTES)
-        .max_encoding_message_size(MAX_MESSAGE_BYTES);
+    let service = InterceptedService::new(
+        CoordinatorServer::new(CoordinatorService::new(Arc::clone(&hub)))
+            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+            .max_encoding_message_size(MAX_MESSAGE_BYTES),
+        RequireToken::new(options.token.clone()),
+    );
     let server = tokio::spawn(
         Server::builder()
             .http2_keepalive_interval(Some(std::time::Duration::from_secs(20)))
@@ -87,6 +94,7 @@ pub async fn run(
                 name: format!("embedded-{i}"),
                 slots: 1,
                 threads: 1,
+                token: options.token.clone(),
             };
             tokio::spawn(eant_worker::run(options, std::future::pending()))
         })

@@ -108,6 +108,12 @@ enum Command {
         /// workers heartbeat six times per lease.
         #[arg(long, default_value_t = 30_000)]
         lease_ttl_ms: u64,
+        /// A shared token every worker must present; required to listen beyond loopback.
+        #[arg(long, env = "EANT_TOKEN", hide_env_values = true)]
+        token: Option<String>,
+        /// A file holding the shared token.
+        #[arg(long)]
+        token_file: Option<PathBuf>,
     },
     /// Print the error of each baseline controller on the servo task.
     Baseline {
@@ -181,7 +187,11 @@ fn run(cli: Cli) -> Result<()> {
             listen,
             in_process,
             lease_ttl_ms,
+            token,
+            token_file,
         } => {
+            let token = eant_proto::auth::resolve_token(token, token_file.as_deref())
+                .map_err(anyhow::Error::msg)?;
             let threads = threads
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
             if threads == 0 {
@@ -199,6 +209,7 @@ fn run(cli: Cli) -> Result<()> {
                 workers,
                 in_process,
                 lease_ttl: std::time::Duration::from_millis(lease_ttl_ms.max(100)),
+                token,
             })?;
         }
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,

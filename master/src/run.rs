@@ -30,6 +30,7 @@ pub struct RunArgs {
     /// Run the engine in this process without the cluster (the reference for tests).
     pub in_process: bool,
     pub lease_ttl: std::time::Duration,
+    pub token: Option<String>,
 }
 
 /// The configuration file (or the defaults), then the command line's overrides.
@@ -59,7 +60,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let config = effective_config(args)?;
     let task = ServoTask::new(PoseSet::Test);
     let initial = Genome::minimal(task.inputs(), task.outputs())?;
-    if !args.listen.ip().is_loopback() {
+    if !args.listen.ip().is_loopback() && args.token.is_none() {
         bail!(
             "refusing to listen on {} without a token: bind a loopback address (the default)",
             args.listen
@@ -88,6 +89,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             listen: args.listen,
             embedded_workers: args.workers.unwrap_or(args.threads),
             hub: crate::coordinator::HubSettings::for_lease(args.lease_ttl),
+            token: args.token.clone(),
         };
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .enable_all()

@@ -1,6 +1,7 @@
 //! Generated types of the `eant.v1` protocol (see `eant.proto`), and their checked
 //! conversions to and from the engine's types.
 
+pub mod auth;
 pub mod convert;
 
 /// The protocol version a worker must announce to register.

@@ -14,9 +14,11 @@ use eant_common::genome::MAX_GENES;
 use eant_common::servo::{PoseSet, ServoTask};
 use eant_common::task::Task;
 use eant_proto::PROTOCOL_VERSION;
+use eant_proto::auth::Bearer;
 use eant_proto::convert::{job_from_wire, result_to_wire};
 use eant_proto::v1::{self, coordinator_client::CoordinatorClient};
 use tokio::sync::{Semaphore, mpsc};
+use tonic::service::interceptor::InterceptedService;
 use tonic::transport::{Channel, Endpoint};
 
 /// The largest message either side accepts (design section 6).
@@ -31,6 +33,8 @@ pub struct WorkerOptions {
     pub slots: usize,
     /// Threads for the optimisations, shared by the slots.
     pub threads: usize,
+    /// The master's shared token, if it requires one.
+    pub token: Option<String>,
 }
 
 /// Builds the task a master names; the fingerprint check then proves it is the same.
@@ -65,8 +69,10 @@ async fn connect(master: &str) -> Result<Channel> {
     }
 }
 
-fn client(channel: Channel) -> CoordinatorClient<Channel> {
-    CoordinatorClient::new(channel)
+type Client = CoordinatorClient<InterceptedService<Channel, Bearer>>;
+
+fn client(channel: Channel, token: Bearer) -> Client {
+    CoordinatorClient::with_interceptor(channel, token)
         .max_decoding_message_size(MAX_MESSAGE_BYTES)
         .max_encoding_message_size(MAX_MESSAGE_BYTES)
 }
@@ -86,7 +92,8 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         channel = connect(&options.master) => channel?,
         () = &mut shutdown => return Ok(()),
     };
-    let mut rpc = client(channel);
+    let token = Bearer::new(options.token.as_deref()).map_err(anyhow::Error::msg)?;
+    let mut rpc = client(channel, token);
     let slots = options.slots.max(1);
     let reply = rpc
         .register(v1::RegisterRequest {

@@ -27,6 +27,12 @@ struct Cli {
     /// How this worker appears in the master's logs and status (default: host-pid).
     #[arg(long)]
     name: Option<String>,
+    /// The master's shared token.
+    #[arg(long, env = "EANT_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// A file holding the master's shared token.
+    #[arg(long)]
+    token_file: Option<std::path::PathBuf>,
     #[arg(long, value_enum, default_value = "text")]
     log_format: LogFormat,
 }
@@ -72,11 +78,19 @@ fn main() -> ExitCode {
         let host = std::fs::read_to_string("/etc/hostname").unwrap_or_else(|_| "worker".into());
         format!("{}-{}", host.trim(), std::process::id())
     });
+    let token = match eant_proto::auth::resolve_token(cli.token, cli.token_file.as_deref()) {
+        Ok(token) => token,
+        Err(err) => {
+            eprintln!("eant-worker: {err}");
+            return ExitCode::FAILURE;
+        }
+    };
     let options = WorkerOptions {
         master: cli.master,
         name,
         slots: cli.slots,
         threads,
+        token,
     };
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()

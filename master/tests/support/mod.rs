@@ -1,5 +1,7 @@
 //! Helpers shared by the tests that run the built `eant-master` binary.
 
+pub mod cluster;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 

@@ -1,0 +1,133 @@
+//! Real master and worker processes on loopback, for the cluster tests.
+// Each test file includes `support`; not every one uses these helpers.
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use super::master;
+
+pub fn out_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("eant-cluster-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+pub fn worker_binary() -> PathBuf {
+    // Built beside the master by `cargo test --workspace` (the worker has its own tests);
+    // `cargo test -p eant-master` alone may find none, or a stale one.
+    let path = Path::new(env!("CARGO_BIN_EXE_eant-master")).with_file_name("eant-worker");
+    assert!(
+        path.exists(),
+        "{} is not built: run `cargo test --workspace`",
+        path.display()
+    );
+    path
+}
+
+/// The master's JSON log events, line by line, as they come.
+pub struct Master {
+    child: Child,
+    events: mpsc::Receiver<serde_json::Value>,
+}
+
+impl Master {
+    pub fn start(config: &Path, out: &Path, extra: &[&str]) -> Master {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_eant-master"))
+            .args([
+                "run",
+                "--workers",
+                "0",
+                "--listen",
+                "127.0.0.1:0",
+                "--log-format",
+                "json",
+            ])
+            .args([
+                "--config",
+                config.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .args(extra)
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the master starts");
+        let stderr = child.stderr.take().unwrap();
+        let (sender, events) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                if let Ok(event) = serde_json::from_str::<serde_json::Value>(&line)
+                    && sender.send(event).is_err()
+                {
+                    break;
+                }
+            }
+        });
+        Master { child, events }
+    }
+
+    /// Waits for an event with this message (and, if given, this field value).
+    pub fn wait_for(&self, message: &str, field: Option<(&str, &str)>) -> serde_json::Value {
+        let deadline = Instant::now() + Duration::from_secs(120);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let event = self
+                .events
+                .recv_timeout(left)
+                .unwrap_or_else(|_| panic!("no {message:?} event from the master"));
+            let fields = &event["fields"];
+            let matches = fields["message"] == message && field.is_none_or(|(k, v)| fields[k] == v);
+            if matches {
+                return event;
+            }
+        }
+    }
+
+    pub fn address(&self) -> String {
+        let event = self.wait_for("master listening", None);
+        format!("http://{}", event["fields"]["address"].as_str().unwrap())
+    }
+
+    pub fn finish(mut self) {
+        let deadline = Instant::now() + Duration::from_secs(180);
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                assert!(status.success(), "the master failed: {status}");
+                return;
+            }
+            assert!(Instant::now() < deadline, "the master did not finish");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+pub fn start_worker(address: &str, name: &str, extra: &[&str]) -> Child {
+    Command::new(worker_binary())
+        .args(["--master", address, "--threads", "1", "--name", name])
+        .args(extra)
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("the worker starts")
+}
+
+pub fn in_process_champion(config: &Path, name: &str) -> String {
+    let out = out_dir(name);
+    let result = master(&[
+        "run",
+        "--in-process",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    std::fs::read_to_string(out.join("champion.json")).unwrap()
+}
