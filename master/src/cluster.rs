@@ -18,6 +18,7 @@ use eant_worker::{MAX_MESSAGE_BYTES, WorkerOptions};
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Server;
 use tonic::transport::server::TcpIncoming;
+use tonic_health::ServingStatus;
 
 use crate::coordinator::{CoordinatorService, Hub, HubSettings, Summary};
 
@@ -68,9 +69,23 @@ pub async fn run(
             .max_encoding_message_size(MAX_MESSAGE_BYTES),
         RequireToken::new(options.token.clone()),
     );
+    // Health answers without a token (for probes); reflection is behind it, like the service.
+    let (health, health_service) = tonic_health::server::health_reporter();
+    for name in ["", "eant.v1.Coordinator"] {
+        health
+            .set_service_status(name, ServingStatus::Serving)
+            .await;
+    }
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(eant_proto::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .context("building the reflection service")?;
+    let reflection = InterceptedService::new(reflection, RequireToken::new(options.token.clone()));
     let server = tokio::spawn(
         Server::builder()
             .http2_keepalive_interval(Some(std::time::Duration::from_secs(20)))
+            .add_service(health_service)
+            .add_service(reflection)
             .add_service(service)
             .serve_with_incoming_shutdown(TcpIncoming::from(listener), async {
                 let _ = server_stopped.await;
@@ -122,6 +137,11 @@ pub async fn run(
         reporter.generation(&report, started.elapsed().as_secs_f64(), champion)?;
     }
     hub.finish();
+    for name in ["", "eant.v1.Coordinator"] {
+        health
+            .set_service_status(name, ServingStatus::NotServing)
+            .await;
+    }
     hub.wait_for_workers_to_leave(options.hub.max_wait + options.hub.lease_ttl)
         .await;
     for worker in workers {

@@ -4,6 +4,7 @@ mod cluster;
 mod coordinator;
 mod run;
 mod scheduler;
+mod status;
 mod tools;
 
 use std::path::PathBuf;
@@ -115,6 +116,19 @@ enum Command {
         #[arg(long)]
         token_file: Option<PathBuf>,
     },
+    /// Ask a running master for its state: generation, population, workers, queue.
+    Status {
+        /// The master's URL, e.g. http://127.0.0.1:50051.
+        #[arg(long)]
+        master: String,
+        #[arg(long, env = "EANT_TOKEN", hide_env_values = true)]
+        token: Option<String>,
+        #[arg(long)]
+        token_file: Option<PathBuf>,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Print the error of each baseline controller on the servo task.
     Baseline {
         #[arg(long, value_enum, default_value = "test")]
@@ -211,6 +225,16 @@ fn run(cli: Cli) -> Result<()> {
                 lease_ttl: std::time::Duration::from_millis(lease_ttl_ms.max(100)),
                 token,
             })?;
+        }
+        Command::Status {
+            master,
+            token,
+            token_file,
+            json,
+        } => {
+            let token = eant_proto::auth::resolve_token(token, token_file.as_deref())
+                .map_err(anyhow::Error::msg)?;
+            status::status(&master, token, json)?;
         }
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
         Command::Eval { genome, set, json } => tools::eval(&genome, set.into(), json)?,

@@ -45,6 +45,24 @@ async fn refusals_and_hostile_results() {
     let master = Master::start(&config, &out, &["--token", TOKEN]);
     let address = master.address();
 
+    // Health answers without a token.
+    let channel = Channel::from_shared(address.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let health = tonic_health::pb::health_client::HealthClient::new(channel)
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: "eant.v1.Coordinator".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(
+        health.status,
+        tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+    );
+
     // No token, a wrong token: Unauthenticated.
     for token in [None, Some("guess")] {
         let err = client(&address, token)
@@ -154,6 +172,21 @@ async fn refusals_and_hostile_results() {
         (0, 0, 1)
     );
     assert!(status.workers.iter().any(|w| w.name == "test-client"));
+    // The same through `eant-master status`, which needs the token too.
+    let said = support::master(&["status", "--master", &address, "--token", TOKEN, "--json"]);
+    assert!(
+        said.status.success(),
+        "{}",
+        String::from_utf8_lossy(&said.stderr)
+    );
+    let said: serde_json::Value = serde_json::from_slice(&said.stdout).unwrap();
+    assert_eq!(
+        (said["generation"].as_u64(), said["queued_jobs"].as_u64()),
+        (Some(0), Some(1))
+    );
+    let refused = support::master(&["status", "--master", &address]);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("requires a token"));
 
     // A real worker finishes the run, and the champion is the in-process one: nothing
     // hostile reached the population.

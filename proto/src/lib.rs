@@ -4,6 +4,10 @@
 pub mod auth;
 pub mod convert;
 
+/// `eant.proto`'s encoded file descriptor set, for server reflection.
+pub const FILE_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/eant_descriptor.bin"));
+
 /// The protocol version a worker must announce to register.
 pub const PROTOCOL_VERSION: u32 = 1;
 
