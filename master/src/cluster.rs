@@ -31,6 +31,22 @@ pub struct ClusterOptions {
     pub token: Option<String>,
 }
 
+/// SIGTERM or Ctrl-C.
+async fn stop_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        if let Ok(mut term) = signal(SignalKind::terminate()) {
+            tokio::select! {
+                _ = term.recv() => {}
+                _ = tokio::signal::ctrl_c() => {}
+            }
+            return;
+        }
+    }
+    let _ = tokio::signal::ctrl_c().await;
+}
+
 /// A run id from the seed and the start time: distinct between runs, not used by any
 /// random stream.
 fn run_id(config: &RunConfig) -> String {
@@ -116,9 +132,28 @@ pub async fn run(
         .collect();
 
     reporter.start(exploration.config())?;
+    let mut interrupted = std::pin::pin!(stop_signal());
     while !exploration.is_finished() {
         hub.start_generation(exploration.jobs_for_generation()?);
-        for (individual, results) in hub.generation_outcomes().await {
+        let outcomes = tokio::select! {
+            outcomes = hub.generation_outcomes() => outcomes,
+            () = &mut interrupted => {
+                // Stop cleanly: workers learn the run is over, the server drains, and the
+                // last finished generation's outputs stay as they are.
+                tracing::warn!(run_id = hub.run_id(), generation = exploration.generation(),
+                    "stop requested: ending the run after the last finished generation");
+                hub.finish();
+                for name in ["", "eant.v1.Coordinator"] {
+                    health.set_service_status(name, ServingStatus::NotServing).await;
+                }
+                hub.wait_for_workers_to_leave(options.hub.max_wait).await;
+                reaper.abort();
+                let _ = stop_server.send(());
+                let _ = server.await;
+                anyhow::bail!("interrupted in generation {}", exploration.generation());
+            }
+        };
+        for (individual, results) in outcomes {
             match results {
                 Some(results) => exploration.accept(individual, results)?,
                 None => exploration.fail(individual)?,

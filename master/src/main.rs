@@ -32,7 +32,8 @@ struct Cli {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum LogFormat {
-    /// Human-readable lines.
+    /// Human-readable lines (`pretty` is the same).
+    #[value(alias = "pretty")]
     Text,
     /// One JSON object per event.
     Json,

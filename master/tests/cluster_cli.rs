@@ -51,3 +51,33 @@ fn a_worker_killed_mid_job_loses_nothing() {
     let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
     assert_eq!(champion, reference);
 }
+
+#[test]
+fn a_terminated_master_ends_the_run_cleanly() {
+    let config = scratch(
+        "cluster-term.toml",
+        "generations = 3\nmax_population = 2\n[cmaes]\nmax_fevals = 600\n",
+    );
+    let out = out_dir("terminated");
+    let master = Master::start(&config, &out, &[]);
+    let address = master.address();
+    let mut worker = start_worker(&address, "w", &[]);
+    master.wait_for("job dispatched", None);
+    master.terminate();
+    master.wait_for(
+        "stop requested: ending the run after the last finished generation",
+        None,
+    );
+    let status = master.exit_status();
+    assert!(!status.success(), "an interrupted run is not a success");
+    assert!(
+        worker.wait().unwrap().success(),
+        "the worker leaves cleanly"
+    );
+    assert!(out.join("config.toml").exists());
+    let generations = std::fs::read_to_string(out.join("generations.jsonl")).unwrap();
+    assert!(
+        generations.is_empty(),
+        "no generation had finished: {generations}"
+    );
+}

@@ -8,7 +8,10 @@ use eant_worker::WorkerOptions;
 
 #[derive(Clone, Copy, ValueEnum)]
 enum LogFormat {
+    /// Human-readable lines (`pretty` is the same).
+    #[value(alias = "pretty")]
     Text,
+    /// One JSON object per event.
     Json,
 }
 

@@ -92,6 +92,27 @@ impl Master {
         format!("http://{}", event["fields"]["address"].as_str().unwrap())
     }
 
+    /// Sends SIGTERM, as a service manager would.
+    pub fn terminate(&self) {
+        let status = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(status.success());
+    }
+
+    /// Waits (at most a minute) for the master to exit.
+    pub fn exit_status(mut self) -> std::process::ExitStatus {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(Instant::now() < deadline, "the master did not exit");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     pub fn finish(mut self) {
         let deadline = Instant::now() + Duration::from_secs(180);
         loop {
