@@ -70,10 +70,15 @@ impl Scheduler {
         }
     }
 
-    /// Replaces the book with a new generation's jobs, all queued at attempt 0.
+    /// Replaces the book with a new generation's jobs, all queued at attempt 0, the
+    /// largest structures first: the longest jobs start first, so the generation's last
+    /// jobs are short and the workers finish together (results are merged by id, so the
+    /// order changes no result).
     pub fn start_generation(&mut self, jobs: Vec<ExploitJob>) {
         self.queue.clear();
         self.jobs.clear();
+        let mut jobs = jobs;
+        jobs.sort_by_key(|job| std::cmp::Reverse(job.genome.weight_count()));
         for job in jobs {
             let id = self.next_job_id;
             self.next_job_id += 1;
@@ -334,6 +339,23 @@ mod tests {
         assert!(s.generation_done());
         let outcomes = s.take_outcomes();
         assert_eq!(outcomes, vec![(7, Some(results())), (8, None)]);
+    }
+
+    #[test]
+    fn the_largest_structures_are_leased_first() {
+        let sized = |individual, inputs| ExploitJob {
+            genome: Genome::minimal(inputs, 1).unwrap(),
+            ..job(individual)
+        };
+        let mut s = Scheduler::new(TTL, 4);
+        s.start_generation(vec![sized(1, 2), sized(2, 5), sized(3, 3), sized(4, 5)]);
+        let order: Vec<u64> = s
+            .lease(1, 4, Instant::now())
+            .iter()
+            .map(|l| l.2.individual)
+            .collect();
+        // Largest first; equal sizes keep their order.
+        assert_eq!(order, vec![2, 4, 3, 1]);
     }
 
     #[test]
