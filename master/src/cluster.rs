@@ -135,8 +135,9 @@ pub async fn run(
     let mut interrupted = std::pin::pin!(stop_signal());
     while !exploration.is_finished() {
         hub.start_generation(exploration.jobs_for_generation()?);
+        let generation = exploration.generation();
         let outcomes = tokio::select! {
-            outcomes = hub.generation_outcomes() => outcomes,
+            outcomes = hub.generation_outcomes(|done, total| reporter.job_done(generation, done, total)) => outcomes,
             () = &mut interrupted => {
                 // Stop cleanly: workers learn the run is over, the server drains, and the
                 // last finished generation's outputs stay as they are.

@@ -123,18 +123,33 @@ impl Hub {
         self.jobs_ready.notify_waiters();
     }
 
-    /// Waits until every job of the generation is done or given up; returns the outcomes
-    /// by individual id.
-    pub async fn generation_outcomes(&self) -> Vec<(u64, Option<Vec<RunResult>>)> {
+    /// Waits until every job of the generation is done or given up, calling `on_progress`
+    /// (jobs ended, jobs) whenever that count grows; returns the outcomes by individual id.
+    pub async fn generation_outcomes(
+        &self,
+        mut on_progress: impl FnMut(usize, usize),
+    ) -> Vec<(u64, Option<Vec<RunResult>>)> {
+        let mut reported = 0;
         loop {
             let notified = self.progress.notified();
             let mut notified = std::pin::pin!(notified);
             notified.as_mut().enable();
-            {
+            let (ended, total) = {
                 let mut state = self.lock();
                 if state.scheduler.generation_done() {
-                    return state.scheduler.take_outcomes();
+                    let (ended, total) = state.scheduler.progress();
+                    let outcomes = state.scheduler.take_outcomes();
+                    drop(state);
+                    if ended > reported {
+                        on_progress(ended, total);
+                    }
+                    return outcomes;
                 }
+                state.scheduler.progress()
+            };
+            if ended > reported {
+                reported = ended;
+                on_progress(ended, total);
             }
             notified.await;
         }

@@ -244,6 +244,17 @@ impl Scheduler {
             .count()
     }
 
+    /// Jobs of the generation that have their results or have exhausted their attempts,
+    /// and all of its jobs.
+    pub fn progress(&self) -> (usize, usize) {
+        let ended = self
+            .jobs
+            .values()
+            .filter(|e| matches!(e.state, State::Done(_) | State::Failed))
+            .count();
+        (ended, self.jobs.len())
+    }
+
     /// Every job has its results or has exhausted its attempts.
     pub fn generation_done(&self) -> bool {
         self.jobs
@@ -335,8 +346,10 @@ mod tests {
         }));
         assert_eq!(s.check_completion(3, 0, 1), Completion::Unknown);
         assert!(!s.generation_done());
+        assert_eq!(s.progress(), (1, 2), "the failed job counts as ended");
         s.accept(1, results());
         assert!(s.generation_done());
+        assert_eq!(s.progress(), (2, 2));
         let outcomes = s.take_outcomes();
         assert_eq!(outcomes, vec![(7, Some(results())), (8, None)]);
     }
