@@ -81,3 +81,33 @@ fn a_terminated_master_ends_the_run_cleanly() {
         "no generation had finished: {generations}"
     );
 }
+
+fn signal(child: &std::process::Child, signal: &str) {
+    let status = std::process::Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(status.success());
+}
+
+#[test]
+fn a_paused_worker_dropped_as_lost_joins_again() {
+    let config = scratch(
+        "cluster-pause.toml",
+        "generations = 2\nmax_population = 2\n[cmaes]\nmax_fevals = 1000\n",
+    );
+    let reference = in_process_champion(&config, "reference-pause");
+    let out = out_dir("paused-worker");
+    let master = Master::start(&config, &out, &["--lease-ttl-ms", "1000"]);
+    let address = master.address();
+    let mut worker = start_worker(&address, "sleeper", &[]);
+    master.wait_for("job dispatched", None);
+    signal(&worker, "-STOP");
+    master.wait_for("worker lost", Some(("name", "sleeper")));
+    signal(&worker, "-CONT");
+    master.wait_for("worker joined", Some(("name", "sleeper")));
+    master.finish();
+    assert!(worker.wait().unwrap().success());
+    let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
+    assert_eq!(champion, reference);
+}

@@ -5,6 +5,7 @@
 
 use std::collections::BTreeSet;
 use std::future::Future;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -95,16 +96,19 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     let token = Bearer::new(options.token.as_deref()).map_err(anyhow::Error::msg)?;
     let mut rpc = client(channel, token);
     let slots = options.slots.max(1);
+    let register = |task_fingerprint: String| v1::RegisterRequest {
+        protocol_version: PROTOCOL_VERSION,
+        worker_name: options.name.clone(),
+        slots: slots as u32,
+        task_fingerprint,
+    };
     let reply = rpc
-        .register(v1::RegisterRequest {
-            protocol_version: PROTOCOL_VERSION,
-            worker_name: options.name.clone(),
-            slots: slots as u32,
-            task_fingerprint: String::new(),
-        })
+        .register(register(String::new()))
         .await
         .context("registering with the master")?
         .into_inner();
+    // The id changes if the master drops this worker as lost and it registers again.
+    let id = Arc::new(AtomicU64::new(reply.worker_id));
     let worker_id = reply.worker_id;
     let spec = reply.task.context("the master sent no task spec")?;
     let task = tokio::task::spawn_blocking(move || build_task(&spec)).await??;
@@ -113,12 +117,13 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
 
     let running: Arc<Mutex<BTreeSet<u64>>> = Arc::default();
     let heartbeat = {
-        let (mut rpc, running) = (rpc.clone(), Arc::clone(&running));
+        let (mut rpc, running, id) = (rpc.clone(), Arc::clone(&running), Arc::clone(&id));
         let interval = Duration::from_millis(reply.heartbeat_interval_ms.max(100));
         tokio::spawn(async move {
             let mut ticks = tokio::time::interval(interval);
             loop {
                 ticks.tick().await;
+                let worker_id = id.load(Ordering::Relaxed);
                 let running_job_ids = running
                     .lock()
                     .expect("no panics holding it")
@@ -139,9 +144,10 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     };
     let (done_tx, mut done_rx) = mpsc::unbounded_channel::<Finished>();
     let completer = {
-        let (mut rpc, running) = (rpc.clone(), Arc::clone(&running));
+        let (mut rpc, running, id) = (rpc.clone(), Arc::clone(&running), Arc::clone(&id));
         tokio::spawn(async move {
             while let Some(done) = done_rx.recv().await {
+                let worker_id = id.load(Ordering::Relaxed);
                 let request = v1::CompleteRequest {
                     worker_id,
                     job_id: done.job_id,
@@ -170,6 +176,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     let free = Arc::new(Semaphore::new(slots));
     let threads_per_job = (options.threads / slots).max(1);
     loop {
+        let worker_id = id.load(Ordering::Relaxed);
         let first = tokio::select! {
             permit = Arc::clone(&free).acquire_owned() => permit.expect("never closed"),
             () = &mut shutdown => break,
@@ -193,6 +200,18 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
             Err(status) if status.code() == tonic::Code::Unavailable => {
                 tracing::warn!(worker = worker_id, error = %status, "master unavailable; retrying");
                 tokio::time::sleep(Duration::from_secs(1)).await;
+                continue;
+            }
+            Err(status) if status.code() == tonic::Code::NotFound => {
+                // The master dropped us as lost (e.g. we were paused): join again. Jobs
+                // held under the old id were re-queued by the master already.
+                tracing::warn!(worker = worker_id, error = %status, "the master had dropped this worker; registering again");
+                let reply = rpc
+                    .register(register(fingerprint.clone()))
+                    .await
+                    .context("registering again with the master")?
+                    .into_inner();
+                id.store(reply.worker_id, Ordering::Relaxed);
                 continue;
             }
             Err(status) => {
@@ -238,6 +257,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     drop(done_tx);
     completer.await.ok();
     heartbeat.abort();
+    let worker_id = id.load(Ordering::Relaxed);
     rpc.deregister(v1::DeregisterRequest { worker_id })
         .await
         .ok();
