@@ -84,6 +84,20 @@ pub struct RunSummary {
     pub fevals: u64,
 }
 
+impl RunSummary {
+    /// The summary of a finished run.
+    pub fn of(exploration: &Exploration) -> Self {
+        RunSummary {
+            champion: exploration
+                .champion()
+                .expect("a finished run has a population")
+                .clone(),
+            generations: exploration.generation(),
+            fevals: exploration.fevals(),
+        }
+    }
+}
+
 /// Runs EANT from `initial` on `task` until the configuration's stop, on `threads`
 /// threads (at least one).
 pub fn run_in_process(
@@ -150,13 +164,5 @@ pub fn run_in_process(
             .expect("a finished generation has a population");
         reporter.generation(&report, started.elapsed().as_secs_f64(), champion)?;
     }
-    let champion = exploration
-        .champion()
-        .expect("a finished run has a population")
-        .clone();
-    Ok(RunSummary {
-        champion,
-        generations: exploration.generation(),
-        fevals: exploration.fevals(),
-    })
+    Ok(RunSummary::of(&exploration))
 }

@@ -206,16 +206,8 @@ impl Exploration {
         individual: u64,
         mut results: Vec<RunResult>,
     ) -> Result<(), ExploreError> {
-        let generation = self.generation;
         let runs = self.config.runs_per_individual;
-        let open = self.open.as_mut().ok_or(ExploreError::NoGenerationOpen)?;
-        let job = open.get_mut(&individual).ok_or(ExploreError::UnknownJob {
-            generation,
-            individual,
-        })?;
-        if job.results.is_some() {
-            return Err(ExploreError::DuplicateResults { individual });
-        }
+        let job = self.waiting_job(individual)?;
         let bad = |reason: String| ExploreError::BadResult { individual, reason };
         results.sort_by_key(|r| r.run);
         if results.len() != runs || results.iter().enumerate().any(|(i, r)| r.run as usize != i) {
@@ -248,6 +240,12 @@ impl Exploration {
     /// Gives up on `individual`'s job (its attempts ran out): it contributes no result,
     /// the worst fitness there is, and the generation goes on without it.
     pub fn fail(&mut self, individual: u64) -> Result<(), ExploreError> {
+        self.waiting_job(individual)?.results = Some(Vec::new());
+        Ok(())
+    }
+
+    /// The open job of `individual` that has no results yet.
+    fn waiting_job(&mut self, individual: u64) -> Result<&mut OpenJob, ExploreError> {
         let generation = self.generation;
         let open = self.open.as_mut().ok_or(ExploreError::NoGenerationOpen)?;
         let job = open.get_mut(&individual).ok_or(ExploreError::UnknownJob {
@@ -257,8 +255,7 @@ impl Exploration {
         if job.results.is_some() {
             return Err(ExploreError::DuplicateResults { individual });
         }
-        job.results = Some(Vec::new());
-        Ok(())
+        Ok(job)
     }
 
     /// Ids of this generation's jobs still waiting for results.

@@ -195,13 +195,5 @@ pub async fn run(
         .await
         .context("the server task")?
         .context("the server")?;
-    let champion = exploration
-        .champion()
-        .expect("a finished run has a population")
-        .clone();
-    Ok(RunSummary {
-        champion,
-        generations: exploration.generation(),
-        fevals: exploration.fevals(),
-    })
+    Ok(RunSummary::of(&exploration))
 }
