@@ -2,7 +2,7 @@
 //! loopback, and the generation loop that drives the engine's `Exploration` through the
 //! hub. Results are merged by individual id, so the champion is the in-process one.
 
-use std::net::SocketAddr;
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -13,8 +13,11 @@ use eant_common::explore::Exploration;
 use eant_common::genome::Genome;
 use eant_common::task::Task;
 use eant_proto::auth::RequireToken;
+use eant_proto::tls::ServerTls;
 use eant_proto::v1::{self, coordinator_server::CoordinatorServer};
 use eant_worker::{MAX_MESSAGE_BYTES, WorkerOptions};
+use tokio::net::TcpListener;
+use tokio::task::JoinHandle;
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Server;
 use tonic::transport::server::TcpIncoming;
@@ -23,12 +26,42 @@ use tonic_health::ServingStatus;
 use crate::coordinator::{CoordinatorService, Hub, HubSettings, Summary};
 
 pub struct ClusterOptions {
+    pub run_id: String,
     pub listen: SocketAddr,
     /// In-process workers on loopback (0: wait for external ones).
     pub embedded_workers: usize,
     pub hub: HubSettings,
     /// The token workers must present (none: loopback only).
     pub token: Option<String>,
+    /// The master's certificate and key; embedded workers then reach it over a second,
+    /// plaintext listener on loopback, so they need no CA.
+    pub tls: Option<ServerTls>,
+}
+
+type ServerTask = JoinHandle<Result<(), tonic::transport::Error>>;
+
+/// Tells the servers to drain, and waits for them.
+async fn stop_servers(
+    stop: &tokio::sync::watch::Sender<bool>,
+    servers: Vec<ServerTask>,
+) -> Result<()> {
+    let _ = stop.send(true);
+    for server in servers {
+        server
+            .await
+            .context("the server task")?
+            .context("the server")?;
+    }
+    Ok(())
+}
+
+/// Where in-process workers reach a listener: loopback when it listens on every address.
+fn local_address(address: SocketAddr) -> SocketAddr {
+    match address.ip() {
+        IpAddr::V4(ip) if ip.is_unspecified() => (Ipv4Addr::LOCALHOST, address.port()).into(),
+        IpAddr::V6(ip) if ip.is_unspecified() => (Ipv6Addr::LOCALHOST, address.port()).into(),
+        _ => address,
+    }
 }
 
 /// SIGTERM or Ctrl-C.
@@ -47,15 +80,6 @@ async fn stop_signal() {
     let _ = tokio::signal::ctrl_c().await;
 }
 
-/// A run id from the seed and the start time: distinct between runs, not used by any
-/// random stream.
-fn run_id(config: &RunConfig) -> String {
-    let started = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    format!("run-{started}-s{}", config.seed)
-}
-
 /// Runs EANT on the cluster until the configuration's stop.
 pub async fn run(
     task: Arc<dyn Task>,
@@ -68,17 +92,16 @@ pub async fn run(
     let initial = Genome::minimal(task.inputs(), task.outputs())?;
     let mut exploration = Exploration::new(config.clone(), initial)?;
     let hub = Hub::new(
-        run_id(&config),
+        options.run_id.clone(),
         Arc::clone(&task),
         spec,
         options.hub.clone(),
     );
 
-    let listener = tokio::net::TcpListener::bind(options.listen)
+    let listener = TcpListener::bind(options.listen)
         .await
         .with_context(|| format!("cannot listen on {}", options.listen))?;
     let address = listener.local_addr()?;
-    let (stop_server, server_stopped) = tokio::sync::oneshot::channel::<()>();
     let service = InterceptedService::new(
         CoordinatorServer::new(CoordinatorService::new(Arc::clone(&hub)))
             .max_decoding_message_size(MAX_MESSAGE_BYTES)
@@ -97,17 +120,39 @@ pub async fn run(
         .build_v1()
         .context("building the reflection service")?;
     let reflection = InterceptedService::new(reflection, RequireToken::new(options.token.clone()));
-    let server = tokio::spawn(
-        Server::builder()
-            .http2_keepalive_interval(Some(std::time::Duration::from_secs(20)))
-            .add_service(health_service)
-            .add_service(reflection)
-            .add_service(service)
-            .serve_with_incoming_shutdown(TcpIncoming::from(listener), async {
-                let _ = server_stopped.await;
-            }),
-    );
-    tracing::info!(run_id = hub.run_id(), %address, workers = options.embedded_workers, "master listening");
+    let (stop, stopped) = tokio::sync::watch::channel(false);
+    let serve = |builder: Server, listener: TcpListener| -> ServerTask {
+        let mut stopped = stopped.clone();
+        tokio::spawn(
+            builder
+                .http2_keepalive_interval(Some(std::time::Duration::from_secs(20)))
+                .add_service(health_service.clone())
+                .add_service(reflection.clone())
+                .add_service(service.clone())
+                .serve_with_incoming_shutdown(TcpIncoming::from(listener), async move {
+                    let _ = stopped.wait_for(|stop| *stop).await;
+                }),
+        )
+    };
+    let public = match &options.tls {
+        Some(tls) => Server::builder()
+            .tls_config(tls.config())
+            .context("the TLS certificate and key")?,
+        None => Server::builder(),
+    };
+    let mut servers = vec![serve(public, listener)];
+    let embedded_address = if options.tls.is_some() && options.embedded_workers > 0 {
+        let internal = TcpListener::bind((Ipv4Addr::LOCALHOST, 0))
+            .await
+            .context("cannot listen on loopback for the embedded workers")?;
+        let internal_address = internal.local_addr()?;
+        servers.push(serve(Server::builder(), internal));
+        internal_address
+    } else {
+        local_address(address)
+    };
+    tracing::info!(run_id = hub.run_id(), %address, tls = options.tls.is_some(),
+        workers = options.embedded_workers, "master listening");
     let reaper = {
         let hub = Arc::clone(&hub);
         let period = options.hub.lease_ttl / 4;
@@ -121,11 +166,12 @@ pub async fn run(
     let workers: Vec<_> = (0..options.embedded_workers)
         .map(|i| {
             let options = WorkerOptions {
-                master: format!("http://{address}"),
+                master: format!("http://{embedded_address}"),
                 name: format!("embedded-{i}"),
                 slots: 1,
                 threads: 1,
                 token: options.token.clone(),
+                tls: None,
             };
             tokio::spawn(eant_worker::run(options, std::future::pending()))
         })
@@ -149,8 +195,7 @@ pub async fn run(
                 }
                 hub.wait_for_workers_to_leave(options.hub.max_wait).await;
                 reaper.abort();
-                let _ = stop_server.send(());
-                let _ = server.await;
+                stop_servers(&stop, servers).await?;
                 anyhow::bail!("interrupted in generation {}", exploration.generation());
             }
         };
@@ -190,10 +235,6 @@ pub async fn run(
         }
     }
     reaper.abort();
-    let _ = stop_server.send(());
-    server
-        .await
-        .context("the server task")?
-        .context("the server")?;
+    stop_servers(&stop, servers).await?;
     Ok(RunSummary::of(&exploration))
 }

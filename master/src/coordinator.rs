@@ -207,12 +207,12 @@ impl Hub {
         for r in requeued {
             match r.next_attempt {
                 Some(attempt) => tracing::warn!(
-                    run_id = %self.run_id, job = r.job_id, worker = r.worker, attempt,
-                    reason = why, "job re-queued"
+                    run_id = %self.run_id, generation = r.generation, job = r.job_id,
+                    worker = r.worker, attempt, reason = why, "job re-queued"
                 ),
                 None => tracing::error!(
-                    run_id = %self.run_id, job = r.job_id, worker = r.worker,
-                    reason = why, "job given up: attempts exhausted, the individual gets no result"
+                    run_id = %self.run_id, generation = r.generation, job = r.job_id,
+                    worker = r.worker, reason = why, "job given up: attempts exhausted, the individual gets no result"
                 ),
             }
         }

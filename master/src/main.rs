@@ -116,6 +116,12 @@ enum Command {
         /// A file holding the shared token.
         #[arg(long)]
         token_file: Option<PathBuf>,
+        /// The master's TLS certificate chain (PEM); workers then connect with https://.
+        #[arg(long, requires = "tls_key")]
+        tls_cert: Option<PathBuf>,
+        /// The private key (PEM) of --tls-cert.
+        #[arg(long, requires = "tls_cert")]
+        tls_key: Option<PathBuf>,
     },
     /// Ask a running master for its state: generation, population, workers, queue.
     Status {
@@ -126,6 +132,12 @@ enum Command {
         token: Option<String>,
         #[arg(long)]
         token_file: Option<PathBuf>,
+        /// The CA certificate (PEM) that signed the master's; needed for an https:// master.
+        #[arg(long)]
+        tls_ca: Option<PathBuf>,
+        /// The name to check the master's certificate against (default: the URL's host).
+        #[arg(long, requires = "tls_ca")]
+        tls_domain: Option<String>,
         /// One JSON object instead of text.
         #[arg(long)]
         json: bool,
@@ -204,9 +216,17 @@ fn run(cli: Cli) -> Result<()> {
             lease_ttl_ms,
             token,
             token_file,
+            tls_cert,
+            tls_key,
         } => {
             let token = eant_proto::auth::resolve_token(token, token_file.as_deref())
                 .map_err(anyhow::Error::msg)?;
+            let tls = match (tls_cert, tls_key) {
+                (Some(cert), Some(key)) => {
+                    Some(eant_proto::tls::ServerTls::from_files(&cert, &key)?)
+                }
+                _ => None,
+            };
             let threads = threads
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
             if threads == 0 {
@@ -225,17 +245,23 @@ fn run(cli: Cli) -> Result<()> {
                 in_process,
                 lease_ttl: std::time::Duration::from_millis(lease_ttl_ms.max(100)),
                 token,
+                tls,
             })?;
         }
         Command::Status {
             master,
             token,
             token_file,
+            tls_ca,
+            tls_domain,
             json,
         } => {
             let token = eant_proto::auth::resolve_token(token, token_file.as_deref())
                 .map_err(anyhow::Error::msg)?;
-            status::status(&master, token, json)?;
+            let tls = tls_ca
+                .map(|ca| eant_proto::tls::ClientTls::from_file(&ca, tls_domain))
+                .transpose()?;
+            status::status(&master, token, tls.as_ref(), json)?;
         }
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
         Command::Eval { genome, set, json } => tools::eval(&genome, set.into(), json)?,

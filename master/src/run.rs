@@ -31,6 +31,7 @@ pub struct RunArgs {
     pub in_process: bool,
     pub lease_ttl: std::time::Duration,
     pub token: Option<String>,
+    pub tls: Option<eant_proto::tls::ServerTls>,
 }
 
 /// The configuration file (or the defaults), then the command line's overrides.
@@ -56,6 +57,15 @@ pub fn effective_config(args: &RunArgs) -> Result<RunConfig> {
     Ok(config)
 }
 
+/// A run id from the seed and the start time: distinct between runs, for the logs only
+/// (no random stream depends on it).
+fn run_id(config: &RunConfig) -> String {
+    let started = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    format!("run-{started}-s{}", config.seed)
+}
+
 pub fn run(args: &RunArgs) -> Result<()> {
     let config = effective_config(args)?;
     let task = ServoTask::new(PoseSet::Test);
@@ -66,8 +76,14 @@ pub fn run(args: &RunArgs) -> Result<()> {
             args.listen
         );
     }
-    let mut reporter = FileReporter::create(&args.out, args.overwrite)?;
+    if !args.listen.ip().is_loopback() && args.tls.is_none() {
+        tracing::warn!(listen = %args.listen,
+            "no TLS: the token and the jobs cross the network in plaintext (see --tls-cert)");
+    }
+    let run_id = run_id(&config);
+    let mut reporter = FileReporter::create(&args.out, args.overwrite, run_id.clone())?;
     tracing::info!(
+        run_id,
         out = %args.out.display(),
         seed = config.seed,
         strategy = config.strategy.name(),
@@ -86,10 +102,12 @@ pub fn run(args: &RunArgs) -> Result<()> {
             pose_set: PoseSet::Test.name().into(),
         };
         let options = crate::cluster::ClusterOptions {
+            run_id: run_id.clone(),
             listen: args.listen,
             embedded_workers: args.workers.unwrap_or(args.threads),
             hub: crate::coordinator::HubSettings::for_lease(args.lease_ttl),
             token: args.token.clone(),
+            tls: args.tls.clone(),
         };
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .enable_all()
@@ -105,6 +123,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     };
     reporter.clear_progress();
     tracing::info!(
+        run_id,
         champion = summary.champion.id,
         error = summary.champion.error,
         generations = summary.generations,
@@ -119,11 +138,12 @@ pub struct FileReporter {
     dir: PathBuf,
     generations: std::fs::File,
     progress: bool,
+    run_id: String,
 }
 
 impl FileReporter {
     /// Refuses a directory that holds another run's results unless `overwrite`.
-    pub fn create(dir: &Path, overwrite: bool) -> Result<Self> {
+    pub fn create(dir: &Path, overwrite: bool, run_id: String) -> Result<Self> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
         let log = dir.join("generations.jsonl");
@@ -139,6 +159,7 @@ impl FileReporter {
             dir: dir.to_path_buf(),
             generations,
             progress: std::io::stderr().is_terminal(),
+            run_id,
         })
     }
 
@@ -196,6 +217,7 @@ impl Reporter for FileReporter {
         write_atomically(&champion_path, &champion.genome.to_json())
             .map_err(|e| report_error(&champion_path, e))?;
         tracing::info!(
+            run_id = self.run_id,
             generation = report.generation,
             best_error = report.best_error,
             median_error = report.median_error,

@@ -45,6 +45,7 @@ pub enum Completion {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Requeued {
     pub job_id: u64,
+    pub generation: u32,
     pub worker: u64,
     /// The attempt the job will run as next; none when attempts are exhausted.
     pub next_attempt: Option<u32>,
@@ -156,6 +157,7 @@ impl Scheduler {
         };
         Requeued {
             job_id: id,
+            generation: entry.job.generation,
             worker,
             next_attempt,
         }
@@ -328,6 +330,7 @@ mod tests {
             reaped,
             vec![Requeued {
                 job_id: 2,
+                generation: 1,
                 worker: 1,
                 next_attempt: Some(1)
             }]
@@ -341,6 +344,7 @@ mod tests {
         let reaped = s.reap(t0 + Duration::from_secs(30));
         assert!(reaped.contains(&Requeued {
             job_id: 2,
+            generation: 1,
             worker: 2,
             next_attempt: None
         }));

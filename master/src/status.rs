@@ -3,16 +3,19 @@
 use anyhow::{Context, Result};
 use eant_proto::auth::Bearer;
 use eant_proto::v1::{self, coordinator_client::CoordinatorClient};
-use tonic::transport::Endpoint;
 
-pub fn status(master: &str, token: Option<String>, json: bool) -> Result<()> {
+pub fn status(
+    master: &str,
+    token: Option<String>,
+    tls: Option<&eant_proto::tls::ClientTls>,
+    json: bool,
+) -> Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .context("starting the runtime")?;
     let reply = runtime.block_on(async {
-        let channel = Endpoint::from_shared(master.to_string())
-            .with_context(|| format!("{master} is not a valid URL"))?
+        let channel = eant_proto::tls::endpoint(master, tls)?
             .connect_timeout(std::time::Duration::from_secs(5))
             .connect()
             .await

@@ -44,11 +44,38 @@ fn run_small(name: &str, threads: &str, extra: &[&str]) -> PathBuf {
         String::from_utf8_lossy(&result.stderr)
     );
     let log = String::from_utf8(result.stderr).unwrap();
-    let generation_events = log
+    let events: Vec<serde_json::Value> = log
         .lines()
-        .filter(|l| l.contains("\"generation finished\""))
-        .count();
-    assert_eq!(generation_events, 3, "one log event per generation:\n{log}");
+        .map(|line| serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}")))
+        .collect();
+    let with_message = |message: &str| -> Vec<&serde_json::Value> {
+        events
+            .iter()
+            .map(|event| &event["fields"])
+            .filter(|fields| fields["message"] == message)
+            .collect()
+    };
+    let run_id = &with_message("run started")[0]["run_id"];
+    assert!(run_id.is_string(), "{log}");
+    let generations = with_message("generation finished");
+    assert_eq!(generations.len(), 3, "one log event per generation:\n{log}");
+    for (n, event) in generations.iter().enumerate() {
+        assert_eq!(&event["run_id"], run_id);
+        assert_eq!(event["generation"], n);
+    }
+    assert_eq!(&with_message("run finished")[0]["run_id"], run_id);
+    // On the cluster, every job event names its run, generation, job and worker.
+    let in_process = extra.contains(&"--in-process");
+    for message in ["job dispatched", "job completed"] {
+        let jobs = with_message(message);
+        assert_eq!(jobs.is_empty(), in_process, "{message}:\n{log}");
+        for event in jobs {
+            assert_eq!(&event["run_id"], run_id);
+            for field in ["generation", "job", "worker", "individual"] {
+                assert!(event[field].is_u64(), "{message} lacks {field}: {event}");
+            }
+        }
+    }
     out
 }
 

@@ -3,6 +3,7 @@
 
 pub mod auth;
 pub mod convert;
+pub mod tls;
 
 /// `eant.proto`'s encoded file descriptor set, for server reflection.
 pub const FILE_DESCRIPTOR_SET: &[u8] =

@@ -17,10 +17,11 @@ use eant_common::task::Task;
 use eant_proto::PROTOCOL_VERSION;
 use eant_proto::auth::Bearer;
 use eant_proto::convert::{job_from_wire, result_to_wire};
+use eant_proto::tls::ClientTls;
 use eant_proto::v1::{self, coordinator_client::CoordinatorClient};
 use tokio::sync::{Semaphore, mpsc};
 use tonic::service::interceptor::InterceptedService;
-use tonic::transport::{Channel, Endpoint};
+use tonic::transport::Channel;
 
 /// The largest message either side accepts (design section 6).
 pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
@@ -36,6 +37,8 @@ pub struct WorkerOptions {
     pub threads: usize,
     /// The master's shared token, if it requires one.
     pub token: Option<String>,
+    /// The CA to trust the master with, for an `https://` master.
+    pub tls: Option<ClientTls>,
 }
 
 /// Builds the task a master names; the fingerprint check then proves it is the same.
@@ -51,9 +54,8 @@ pub fn build_task(spec: &v1::TaskSpec) -> Result<Arc<dyn Task>> {
     }
 }
 
-async fn connect(master: &str) -> Result<Channel> {
-    let endpoint = Endpoint::from_shared(master.to_string())
-        .with_context(|| format!("{master} is not a valid URL"))?
+async fn connect(master: &str, tls: Option<&ClientTls>) -> Result<Channel> {
+    let endpoint = eant_proto::tls::endpoint(master, tls)?
         .connect_timeout(Duration::from_secs(5))
         .http2_keep_alive_interval(Duration::from_secs(20))
         .keep_alive_while_idle(true);
@@ -61,6 +63,13 @@ async fn connect(master: &str) -> Result<Channel> {
     loop {
         match endpoint.connect().await {
             Ok(channel) => return Ok(channel),
+            // A certificate the worker does not trust will not heal by retrying.
+            Err(err) if is_tls_failure(&err) => {
+                bail!(
+                    "the TLS handshake with {master} failed: {}",
+                    error_chain(&err)
+                )
+            }
             Err(err) => {
                 tracing::warn!(master, error = %err, retry_in_ms = delay.as_millis() as u64, "master unreachable");
                 tokio::time::sleep(delay).await;
@@ -68,6 +77,35 @@ async fn connect(master: &str) -> Result<Channel> {
             }
         }
     }
+}
+
+/// tokio-rustls reports handshake failures as `InvalidData` I/O errors.
+fn is_tls_failure(err: &(dyn std::error::Error + 'static)) -> bool {
+    let mut source = Some(err);
+    while let Some(err) = source {
+        if let Some(io) = err.downcast_ref::<std::io::Error>()
+            && io.kind() == std::io::ErrorKind::InvalidData
+        {
+            return true;
+        }
+        source = err.source();
+    }
+    false
+}
+
+fn error_chain(err: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = err.to_string();
+    let mut source = err.source();
+    while let Some(err) = source {
+        // Layers often repeat their source's words; say them once.
+        let said = err.to_string();
+        if !text.contains(&said) {
+            text.push_str(": ");
+            text.push_str(&said);
+        }
+        source = err.source();
+    }
+    text
 }
 
 type Client = CoordinatorClient<InterceptedService<Channel, Bearer>>;
@@ -90,7 +128,7 @@ struct Finished {
 pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> Result<()> {
     let mut shutdown = std::pin::pin!(shutdown);
     let channel = tokio::select! {
-        channel = connect(&options.master) => channel?,
+        channel = connect(&options.master, options.tls.as_ref()) => channel?,
         () = &mut shutdown => return Ok(()),
     };
     let token = Bearer::new(options.token.as_deref()).map_err(anyhow::Error::msg)?;
@@ -105,7 +143,26 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     let reply = rpc
         .register(register(String::new()))
         .await
-        .context("registering with the master")?
+        .map_err(|status| {
+            // A plaintext client talking to a TLS listener sees only a transport error
+            // (which one depends on timing), never a reply of the master's.
+            let from_transport = matches!(
+                status.code(),
+                tonic::Code::Internal
+                    | tonic::Code::Unknown
+                    | tonic::Code::Unavailable
+                    | tonic::Code::Cancelled
+            );
+            let hint = if options.master.starts_with("http://") && from_transport {
+                " (if the master uses TLS, connect with https:// and --tls-ca)"
+            } else {
+                ""
+            };
+            anyhow::anyhow!(
+                "registering with the master at {}{hint}: {status}",
+                options.master
+            )
+        })?
         .into_inner();
     // The id changes if the master drops this worker as lost and it registers again.
     let id = Arc::new(AtomicU64::new(reply.worker_id));

@@ -36,6 +36,12 @@ struct Cli {
     /// A file holding the master's shared token.
     #[arg(long)]
     token_file: Option<std::path::PathBuf>,
+    /// The CA certificate (PEM) that signed the master's; needed for an https:// master.
+    #[arg(long)]
+    tls_ca: Option<std::path::PathBuf>,
+    /// The name to check the master's certificate against (default: the URL's host).
+    #[arg(long, requires = "tls_ca")]
+    tls_domain: Option<String>,
     #[arg(long, value_enum, default_value = "text")]
     log_format: LogFormat,
 }
@@ -88,12 +94,25 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    let tls = match cli
+        .tls_ca
+        .as_deref()
+        .map(|ca| eant_proto::tls::ClientTls::from_file(ca, cli.tls_domain))
+        .transpose()
+    {
+        Ok(tls) => tls,
+        Err(err) => {
+            eprintln!("eant-worker: {err}");
+            return ExitCode::FAILURE;
+        }
+    };
     let options = WorkerOptions {
         master: cli.master,
         name,
         slots: cli.slots,
         threads,
         token,
+        tls,
     };
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -36,16 +36,15 @@ pub struct Master {
 
 impl Master {
     pub fn start(config: &Path, out: &Path, extra: &[&str]) -> Master {
+        // External workers only, unless the test says how many embedded ones it wants.
+        let workers: &[&str] = if extra.contains(&"--workers") {
+            &[]
+        } else {
+            &["--workers", "0"]
+        };
         let mut child = Command::new(env!("CARGO_BIN_EXE_eant-master"))
-            .args([
-                "run",
-                "--workers",
-                "0",
-                "--listen",
-                "127.0.0.1:0",
-                "--log-format",
-                "json",
-            ])
+            .args(["run", "--listen", "127.0.0.1:0", "--log-format", "json"])
+            .args(workers)
             .args([
                 "--config",
                 config.to_str().unwrap(),
@@ -88,8 +87,13 @@ impl Master {
     }
 
     pub fn address(&self) -> String {
+        format!("http://{}", self.socket_address())
+    }
+
+    /// `host:port` as the master reports it once it listens.
+    pub fn socket_address(&self) -> String {
         let event = self.wait_for("master listening", None);
-        format!("http://{}", event["fields"]["address"].as_str().unwrap())
+        event["fields"]["address"].as_str().unwrap().to_string()
     }
 
     /// Sends SIGTERM, as a service manager would.
@@ -123,6 +127,14 @@ impl Master {
             assert!(Instant::now() < deadline, "the master did not finish");
             std::thread::sleep(Duration::from_millis(50));
         }
+    }
+}
+
+/// A failed test must not leave its master running (it holds the test's output pipes).
+impl Drop for Master {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
 }
 
