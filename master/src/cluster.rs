@@ -55,6 +55,12 @@ async fn stop_servers(
     Ok(())
 }
 
+/// Accepted connections without Nagle's algorithm: a reply's header and data frames
+/// would otherwise wait out the peer's delayed ACK (about 40 ms a call on Linux).
+pub fn incoming(listener: TcpListener) -> TcpIncoming {
+    TcpIncoming::from(listener).with_nodelay(Some(true))
+}
+
 /// Where in-process workers reach a listener: loopback when it listens on every address.
 fn local_address(address: SocketAddr) -> SocketAddr {
     match address.ip() {
@@ -129,7 +135,7 @@ pub async fn run(
                 .add_service(health_service.clone())
                 .add_service(reflection.clone())
                 .add_service(service.clone())
-                .serve_with_incoming_shutdown(TcpIncoming::from(listener), async move {
+                .serve_with_incoming_shutdown(incoming(listener), async move {
                     let _ = stopped.wait_for(|stop| *stop).await;
                 }),
         )

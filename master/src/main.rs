@@ -1,12 +1,5 @@
 //! `eant-master`: the main job and the tools around it.
 
-mod cluster;
-mod coordinator;
-mod run;
-mod scheduler;
-mod status;
-mod tools;
-
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -15,6 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use eant_common::config::Strategy;
 use eant_common::genome::Genome;
 use eant_common::servo::PoseSet;
+use eant_master::{run, status, tools};
 
 #[derive(Parser)]
 #[command(

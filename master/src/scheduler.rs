@@ -3,7 +3,7 @@
 //! with attempt + 1, and idempotent completion. Pure logic with the time passed in, so
 //! that tests can drive it without a clock or a network.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::time::{Duration, Instant};
 
 use eant_common::exploit::{ExploitJob, RunResult};
@@ -58,6 +58,22 @@ pub struct Scheduler {
     next_job_id: u64,
     queue: VecDeque<u64>,
     jobs: BTreeMap<u64, Entry>,
+    /// Each worker's leased jobs, so that its calls need not scan the generation.
+    leases: BTreeMap<u64, BTreeSet<u64>>,
+    /// Jobs done or failed, so that progress is not a scan either.
+    ended: usize,
+}
+
+/// Forgets `worker`'s lease on `id`, if the state says it has one.
+fn end_lease(leases: &mut BTreeMap<u64, BTreeSet<u64>>, state: &State, id: u64) {
+    if let State::Leased { worker, .. } = state
+        && let Some(held) = leases.get_mut(worker)
+    {
+        held.remove(&id);
+        if held.is_empty() {
+            leases.remove(worker);
+        }
+    }
 }
 
 impl Scheduler {
@@ -68,6 +84,8 @@ impl Scheduler {
             next_job_id: 1,
             queue: VecDeque::new(),
             jobs: BTreeMap::new(),
+            leases: BTreeMap::new(),
+            ended: 0,
         }
     }
 
@@ -78,6 +96,8 @@ impl Scheduler {
     pub fn start_generation(&mut self, jobs: Vec<ExploitJob>) {
         self.queue.clear();
         self.jobs.clear();
+        self.leases.clear();
+        self.ended = 0;
         let mut jobs = jobs;
         jobs.sort_by_key(|job| std::cmp::Reverse(job.genome.weight_count()));
         for job in jobs {
@@ -107,6 +127,7 @@ impl Scheduler {
                 worker,
                 deadline: now + self.ttl,
             };
+            self.leases.entry(worker).or_default().insert(id);
             leased.push((id, entry.attempt, entry.job.clone()));
         }
         leased
@@ -132,12 +153,11 @@ impl Scheduler {
 
     /// Extends every lease `worker` holds (its `NextJob` call shows it is alive).
     pub fn renew_all(&mut self, worker: u64, now: Instant) {
-        for entry in self.jobs.values_mut() {
-            if let State::Leased {
-                worker: w,
-                deadline,
-            } = &mut entry.state
-                && *w == worker
+        for id in self.leases.get(&worker).into_iter().flatten() {
+            if let Some(Entry {
+                state: State::Leased { deadline, .. },
+                ..
+            }) = self.jobs.get_mut(id)
             {
                 *deadline = now + self.ttl;
             }
@@ -146,6 +166,7 @@ impl Scheduler {
 
     fn requeue(&mut self, id: u64, worker: u64) -> Requeued {
         let entry = self.jobs.get_mut(&id).expect("requeued jobs exist");
+        end_lease(&mut self.leases, &entry.state, id);
         entry.attempt += 1;
         let next_attempt = if entry.attempt < self.max_attempts {
             entry.state = State::Queued;
@@ -153,6 +174,7 @@ impl Scheduler {
             Some(entry.attempt)
         } else {
             entry.state = State::Failed;
+            self.ended += 1;
             None
         };
         Requeued {
@@ -181,12 +203,7 @@ impl Scheduler {
 
     /// Takes back every lease of a worker that left or was lost.
     pub fn release_worker(&mut self, worker: u64) -> Vec<Requeued> {
-        let held: Vec<u64> = self
-            .jobs
-            .iter()
-            .filter(|(_, e)| matches!(e.state, State::Leased { worker: w, .. } if w == worker))
-            .map(|(&id, _)| id)
-            .collect();
+        let held = self.leases.get(&worker).cloned().unwrap_or_default();
         held.into_iter()
             .map(|id| self.requeue(id, worker))
             .collect()
@@ -217,9 +234,11 @@ impl Scheduler {
     /// Records verified results; the first valid result wins.
     pub fn accept(&mut self, job_id: u64, results: Vec<RunResult>) {
         if let Some(entry) = self.jobs.get_mut(&job_id)
-            && !matches!(entry.state, State::Done(_))
+            && !matches!(entry.state, State::Done(_) | State::Failed)
         {
+            end_lease(&mut self.leases, &entry.state, job_id);
             entry.state = State::Done(results);
+            self.ended += 1;
         }
     }
 
@@ -233,41 +252,30 @@ impl Scheduler {
     }
 
     pub fn running(&self) -> usize {
-        self.jobs
-            .values()
-            .filter(|e| matches!(e.state, State::Leased { .. }))
-            .count()
+        self.leases.values().map(BTreeSet::len).sum()
     }
 
     pub fn running_for(&self, worker: u64) -> usize {
-        self.jobs
-            .values()
-            .filter(|e| matches!(e.state, State::Leased { worker: w, .. } if w == worker))
-            .count()
+        self.leases.get(&worker).map_or(0, BTreeSet::len)
     }
 
     /// Jobs of the generation that have their results or have exhausted their attempts,
     /// and all of its jobs.
     pub fn progress(&self) -> (usize, usize) {
-        let ended = self
-            .jobs
-            .values()
-            .filter(|e| matches!(e.state, State::Done(_) | State::Failed))
-            .count();
-        (ended, self.jobs.len())
+        (self.ended, self.jobs.len())
     }
 
     /// Every job has its results or has exhausted its attempts.
     pub fn generation_done(&self) -> bool {
-        self.jobs
-            .values()
-            .all(|e| matches!(e.state, State::Done(_) | State::Failed))
+        self.ended == self.jobs.len()
     }
 
     /// The generation's outcome, by individual id: results, or none for a failed job.
     pub fn take_outcomes(&mut self) -> Vec<(u64, Option<Vec<RunResult>>)> {
         let jobs = std::mem::take(&mut self.jobs);
         self.queue.clear();
+        self.leases.clear();
+        self.ended = 0;
         jobs.into_values()
             .map(|e| {
                 let results = match e.state {
@@ -401,5 +409,77 @@ mod tests {
         assert_eq!(s.running_for(3), 2);
         assert_eq!(s.release_worker(3).len(), 2);
         assert_eq!((s.queued(), s.running()), (2, 0));
+    }
+
+    /// The lease index and the ended count against a scan of every job's state.
+    fn assert_books_agree(s: &Scheduler) {
+        let mut leased: BTreeMap<u64, BTreeSet<u64>> = BTreeMap::new();
+        let mut ended = 0;
+        for (&id, entry) in &s.jobs {
+            match entry.state {
+                State::Leased { worker, .. } => {
+                    leased.entry(worker).or_default().insert(id);
+                }
+                State::Done(_) | State::Failed => ended += 1,
+                State::Queued => {}
+            }
+        }
+        assert_eq!(s.leases, leased);
+        assert_eq!(s.ended, ended);
+        let queued = s.jobs.values().filter(|e| e.state == State::Queued).count();
+        assert_eq!(s.queued(), queued);
+    }
+
+    #[test]
+    fn the_indexes_match_the_states_through_any_sequence_of_events() {
+        // A fixed xorshift stream: many interleavings, the same ones every run.
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move |n: u64| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x % n
+        };
+        let t0 = Instant::now();
+        let mut s = Scheduler::new(TTL, 3);
+        let (mut accepted, mut rejected, mut without_results) = (0, 0, 0);
+        for round in 0..20 {
+            s.start_generation((0..12).map(job).collect());
+            let mut now = t0 + Duration::from_secs(100 * round);
+            for _ in 0..200 {
+                let worker = 1 + next(4);
+                match next(7) {
+                    0 | 1 => drop(s.lease(worker, 1 + next(3) as usize, now)),
+                    2 => s.renew_all(worker, now),
+                    3 => drop(s.reap(now)),
+                    4 => drop(s.release_worker(worker)),
+                    _ => {
+                        let job_id = s.next_job_id - 1 - next(12);
+                        if let Some(attempt) = s.jobs.get(&job_id).map(|e| e.attempt)
+                            && s.check_completion(job_id, attempt, worker) == Completion::Current
+                        {
+                            if next(4) == 0 {
+                                s.reject(job_id, worker);
+                                rejected += 1;
+                            } else {
+                                s.accept(job_id, results());
+                                accepted += 1;
+                            }
+                        }
+                    }
+                }
+                now += Duration::from_secs(next(4));
+                assert_books_agree(&s);
+            }
+            let (ended, total) = s.progress();
+            assert_eq!(s.generation_done(), ended == total);
+            without_results += s.take_outcomes().iter().filter(|o| o.1.is_none()).count();
+            assert_books_agree(&s);
+        }
+        // The stream reaches every transition, not just the easy ones.
+        assert!(
+            accepted > 20 && rejected > 5 && without_results > 5,
+            "{accepted} {rejected} {without_results}"
+        );
     }
 }

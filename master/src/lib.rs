@@ -1,0 +1,10 @@
+//! The EANT master as a library: the gRPC coordinator (`coordinator`, `scheduler`), a run
+//! on the cluster (`cluster`) or in process (`run`), and the command-line tools. The
+//! `eant-master` binary is a thin front; benchmarks and embedders use these directly.
+
+pub mod cluster;
+pub mod coordinator;
+pub mod run;
+pub mod scheduler;
+pub mod status;
+pub mod tools;
