@@ -1,8 +1,6 @@
 //! The `eant-master genome` tools, run as the built binary.
 
-mod support;
-
-use support::{master, scratch};
+use eant_tests::{master, scratch};
 
 #[test]
 fn minimal_prints_a_genome_that_check_accepts() {

@@ -1,11 +1,9 @@
 //! `eant-master run`, as the built binary: its outputs, their determinism across thread
 //! counts, and refusals of bad settings.
 
-mod support;
-
 use std::path::{Path, PathBuf};
 
-use support::{master, scratch};
+use eant_tests::{master, scratch};
 
 /// A small, fast run: three generations, tiny budgets.
 const SMALL: &str = "generations = 3\nmax_population = 3\n[cmaes]\nmax_fevals = 120\n";

@@ -1,11 +1,9 @@
 //! `eant-master baseline` and `eant-master eval`, run as the built binary.
 
-mod support;
-
 use std::path::PathBuf;
 use std::process::Output;
 
-use support::{master, scratch};
+use eant_tests::{master, scratch};
 
 fn json(out: &Output) -> serde_json::Value {
     assert!(

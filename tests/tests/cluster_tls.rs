@@ -3,14 +3,12 @@
 //! does the work, and the champion is still the in-process one; a worker that trusts
 //! another CA, or speaks plaintext, is refused with an error saying so.
 
-mod support;
-
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use support::cluster::{Master, in_process_champion, out_dir, start_worker, worker_binary};
-use support::{master, scratch};
+use eant_tests::cluster::{Master, in_process_champion, out_dir, start_worker, worker_binary};
+use eant_tests::{master, scratch};
 
 fn fixture(name: &str) -> String {
     let path: PathBuf = [

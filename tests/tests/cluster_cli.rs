@@ -2,10 +2,8 @@
 //! `eant-worker` processes. The champion must be byte-identical to the in-process run's,
 //! with two workers, and when a worker is killed in the middle of a job.
 
-mod support;
-
-use support::cluster::{Master, in_process_champion, out_dir, start_worker};
-use support::scratch;
+use eant_tests::cluster::{Master, in_process_champion, out_dir, start_worker};
+use eant_tests::scratch;
 
 const SMALL: &str = "generations = 3\nmax_population = 3\n[cmaes]\nmax_fevals = 300\n";
 

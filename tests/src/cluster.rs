@@ -1,6 +1,4 @@
 //! Real master and worker processes on loopback, for the cluster tests.
-// Each test file includes `support`; not every one uses these helpers.
-#![allow(dead_code)]
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -8,7 +6,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use super::master;
+use crate::{binary, master};
 
 pub fn out_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("eant-cluster-{}-{name}", std::process::id()));
@@ -17,15 +15,7 @@ pub fn out_dir(name: &str) -> PathBuf {
 }
 
 pub fn worker_binary() -> PathBuf {
-    // Built beside the master by `cargo test --workspace` (the worker has its own tests);
-    // `cargo test -p eant-master` alone may find none, or a stale one.
-    let path = Path::new(env!("CARGO_BIN_EXE_eant-master")).with_file_name("eant-worker");
-    assert!(
-        path.exists(),
-        "{} is not built: run `cargo test --workspace`",
-        path.display()
-    );
-    path
+    binary("eant-worker")
 }
 
 /// The master's JSON log events, line by line, as they come.
@@ -42,7 +32,7 @@ impl Master {
         } else {
             &["--workers", "0"]
         };
-        let mut child = Command::new(env!("CARGO_BIN_EXE_eant-master"))
+        let mut child = Command::new(binary("eant-master"))
             .args(["run", "--listen", "127.0.0.1:0", "--log-format", "json"])
             .args(workers)
             .args([

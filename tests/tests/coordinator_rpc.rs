@@ -1,15 +1,13 @@
 //! The master's gRPC service from a hand-written client: authentication, version and
 //! fingerprint refusals, and hostile results that must never reach the population.
 
-mod support;
-
 use std::time::Duration;
 
 use eant_proto::PROTOCOL_VERSION;
 use eant_proto::auth::Bearer;
 use eant_proto::v1::{self, coordinator_client::CoordinatorClient};
-use support::cluster::{Master, in_process_champion, out_dir, start_worker};
-use support::scratch;
+use eant_tests::cluster::{Master, in_process_champion, out_dir, start_worker};
+use eant_tests::scratch;
 use tonic::Code;
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Channel;
@@ -173,7 +171,7 @@ async fn refusals_and_hostile_results() {
     );
     assert!(status.workers.iter().any(|w| w.name == "test-client"));
     // The same through `eant-master status`, which needs the token too.
-    let said = support::master(&["status", "--master", &address, "--token", TOKEN, "--json"]);
+    let said = eant_tests::master(&["status", "--master", &address, "--token", TOKEN, "--json"]);
     assert!(
         said.status.success(),
         "{}",
@@ -184,7 +182,7 @@ async fn refusals_and_hostile_results() {
         (said["generation"].as_u64(), said["queued_jobs"].as_u64()),
         (Some(0), Some(1))
     );
-    let refused = support::master(&["status", "--master", &address]);
+    let refused = eant_tests::master(&["status", "--master", &address]);
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("requires a token"));
 
