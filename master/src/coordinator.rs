@@ -373,7 +373,7 @@ impl Coordinator for CoordinatorService {
                     let finished = state.finished && leased.is_empty();
                     drop(state);
                     for (job, attempt, exploit) in &leased {
-                        tracing::info!(run_id = %hub.run_id, generation = exploit.generation, job, attempt,
+                        tracing::debug!(run_id = %hub.run_id, generation = exploit.generation, job, attempt,
                             individual = exploit.individual, worker = r.worker_id, "job dispatched");
                     }
                     let jobs = leased
@@ -457,7 +457,7 @@ impl Coordinator for CoordinatorService {
                     w.jobs_done += 1;
                 }
                 drop(state);
-                tracing::info!(run_id = %hub.run_id, generation = job.generation, job = r.job_id,
+                tracing::debug!(run_id = %hub.run_id, generation = job.generation, job = r.job_id,
                     individual = job.individual, worker = r.worker_id, "job completed");
                 hub.progress.notify_waiters();
                 Ok(Response::new(v1::CompleteReply {

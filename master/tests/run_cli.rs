@@ -35,7 +35,11 @@ fn run_small(name: &str, threads: &str, extra: &[&str]) -> PathBuf {
         "json",
     ];
     args.extend_from_slice(extra);
-    let result = master(&args);
+    let result = std::process::Command::new(eant_tests::binary("eant-master"))
+        .args(&args)
+        .env("RUST_LOG", eant_tests::cluster::JOB_EVENTS)
+        .output()
+        .expect("the master runs");
     assert!(
         result.status.success(),
         "{}",

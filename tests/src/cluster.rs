@@ -8,6 +8,9 @@ use std::time::{Duration, Instant};
 
 use crate::{binary, master};
 
+/// The log filter that shows every job event.
+pub const JOB_EVENTS: &str = "info,eant_master=debug";
+
 pub fn out_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("eant-cluster-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -34,6 +37,8 @@ impl Master {
         };
         let mut child = Command::new(binary("eant-master"))
             .args(["run", "--listen", "127.0.0.1:0", "--log-format", "json"])
+            // Job events are debug-level; the tests follow them.
+            .env("RUST_LOG", JOB_EVENTS)
             .args(workers)
             .args([
                 "--config",
