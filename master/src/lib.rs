@@ -4,6 +4,7 @@
 
 pub mod cluster;
 pub mod coordinator;
+pub mod plot;
 pub mod run;
 pub mod scheduler;
 pub mod status;

@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use eant_common::config::Strategy;
 use eant_common::genome::Genome;
 use eant_common::servo::PoseSet;
-use eant_master::{run, status, tools};
+use eant_master::{plot, run, status, tools};
 
 #[derive(Parser)]
 #[command(
@@ -152,6 +152,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The paper's Figure 3 from run directories: each run's best error per generation,
+    /// with the no-movement and Image Jacobian errors as reference lines (SVG).
+    Plot {
+        /// Run directories (each with config.toml and generations.jsonl).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// A logarithmic error axis.
+        #[arg(long)]
+        log: bool,
+    },
     /// Genome tools: make the minimal genome, or check and describe a genome file.
     #[command(subcommand)]
     Genome(GenomeCommand),
@@ -257,6 +269,7 @@ fn run(cli: Cli) -> Result<()> {
                 .transpose()?;
             status::status(&master, token, tls.as_ref(), json)?;
         }
+        Command::Plot { runs, out, log } => plot::plot(&runs, &out, log)?,
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
         Command::Eval { genome, set, json } => tools::eval(&genome, set.into(), json)?,
         Command::Genome(GenomeCommand::Minimal { inputs, outputs }) => {

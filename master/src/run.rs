@@ -126,10 +126,20 @@ pub fn run(args: &RunArgs) -> Result<()> {
         run_id,
         champion = summary.champion.id,
         error = summary.champion.error,
+        heldout_error = reporter.last.map(|(_, heldout)| heldout),
         generations = summary.generations,
         fevals = summary.fevals,
         "run finished"
     );
+    // The run's own Figure 3; a failure to draw it loses no result, so it only warns.
+    let figure = args.out.join("fitness.svg");
+    let drawn = crate::plot::read_run(&args.out).and_then(|curve| {
+        crate::plot::render(&[curve], &crate::plot::reference_lines(), &figure, false)
+    });
+    if let Err(err) = &drawn {
+        tracing::warn!(run_id, error = %format!("{err:#}"), "fitness.svg not drawn");
+    }
+    println!("{}", reporter.summary(drawn.is_ok()));
     Ok(())
 }
 
@@ -139,6 +149,10 @@ pub struct FileReporter {
     generations: std::fs::File,
     progress: bool,
     run_id: String,
+    /// The 2000 poses no run is fitted to: each champion's generalisation.
+    heldout: ServoTask,
+    /// The last champion's (fitness-set, held-out) errors.
+    last: Option<(f64, f64)>,
 }
 
 impl FileReporter {
@@ -160,7 +174,30 @@ impl FileReporter {
             generations,
             progress: std::io::stderr().is_terminal(),
             run_id,
+            heldout: ServoTask::new(PoseSet::Train),
+            last: None,
         })
+    }
+
+    /// Where a run's outputs are, and how its champion generalises, for the person who
+    /// started it.
+    fn summary(&self, figure: bool) -> String {
+        let mut text = format!(
+            "results in {}: config.toml, generations.jsonl, champion.json{}",
+            self.dir.display(),
+            if figure { ", fitness.svg" } else { "" }
+        );
+        if let Some((error, heldout)) = self.last {
+            let test_poses = ServoTask::new(PoseSet::Test).starts().len() as f64;
+            let heldout_poses = self.heldout.starts().len() as f64;
+            text = format!(
+                "champion: e = {error:.2} on the {test_poses} fitness poses ({:.3} a pose), \
+                 {heldout:.2} on the {heldout_poses} held-out poses ({:.3} a pose)\n{text}",
+                error / test_poses,
+                heldout / heldout_poses,
+            );
+        }
+        text
     }
 
     fn clear_progress(&self) {
@@ -207,7 +244,14 @@ impl Reporter for FileReporter {
         champion: &Individual,
     ) -> Result<(), ReportError> {
         self.clear_progress();
+        let heldout = self
+            .heldout
+            .evaluate_genome(&champion.genome)
+            .map_err(|e| ReportError(format!("the champion on the held-out poses: {e}")))?
+            .error;
+        self.last = Some((champion.error, heldout));
         let mut line = serde_json::to_value(report).map_err(|e| ReportError(e.to_string()))?;
+        line["champion_heldout_error"] = serde_json::json!(heldout);
         line["wall_seconds"] = serde_json::json!((wall_seconds * 1000.0).round() / 1000.0);
         let path = self.dir.join("generations.jsonl");
         writeln!(self.generations, "{line}")
@@ -228,6 +272,7 @@ impl Reporter for FileReporter {
             jobs = report.jobs,
             generation_fevals = report.generation_fevals,
             fevals = report.fevals,
+            champion_heldout_error = heldout,
             wall_seconds,
             "generation finished"
         );

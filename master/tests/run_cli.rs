@@ -45,6 +45,17 @@ fn run_small(name: &str, threads: &str, extra: &[&str]) -> PathBuf {
         "{}",
         String::from_utf8_lossy(&result.stderr)
     );
+    // The person who started the run is told how its champion generalises, and where
+    // its results are.
+    let told = String::from_utf8(result.stdout).unwrap();
+    assert!(
+        told.contains("held-out poses") && told.contains(&format!("results in {}", out.display())),
+        "{told}"
+    );
+    // And the run drew its own Figure 3.
+    assert!(told.contains("fitness.svg"), "{told}");
+    let figure = std::fs::read_to_string(out.join("fitness.svg")).unwrap();
+    assert!(figure.contains("CMA-ES EANT (") && figure.contains("Image Jacobian ("));
     let log = String::from_utf8(result.stderr).unwrap();
     let events: Vec<serde_json::Value> = log
         .lines()
@@ -142,6 +153,25 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
         "eval {error} vs run {best}"
     );
     assert!(best < 2721.0, "the run improved on no move: {best}");
+
+    // Each generation's champion is scored on the held-out poses too; the last one is
+    // the champion file's, as `eval --set train` finds it.
+    let heldout = master(&[
+        "eval",
+        one.join("champion.json").to_str().unwrap(),
+        "--set",
+        "train",
+        "--json",
+    ]);
+    let said: serde_json::Value = serde_json::from_slice(&heldout.stdout).unwrap();
+    let reported = lines.last().unwrap()["champion_heldout_error"].as_f64();
+    assert_eq!(reported, said["error"].as_f64(), "{said}");
+    assert!(
+        lines
+            .iter()
+            .all(|l| l["champion_heldout_error"].as_f64() > Some(0.0)),
+        "{lines:?}"
+    );
 
     // A second run into the same directory is refused rather than overwriting it.
     let again = master(&[

@@ -1,0 +1,175 @@
+//! `eant-master plot`: Figure 3 as SVG, checked by reading the SVG back: one curve per
+//! run with its points, a legend naming each run, and the two reference lines in their
+//! places. Bad run directories are errors naming what is wrong.
+
+use std::path::{Path, PathBuf};
+
+use eant_tests::master;
+
+fn run_dir(name: &str, strategy: &str, errors: &[f64]) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("eant-plot-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("config.toml"),
+        format!("strategy = \"{strategy}\"\n"),
+    )
+    .unwrap();
+    let lines: String = errors
+        .iter()
+        .enumerate()
+        .map(|(g, e)| format!("{{\"generation\":{g},\"best_error\":{e}}}\n"))
+        .collect();
+    std::fs::write(dir.join("generations.jsonl"), lines).unwrap();
+    dir
+}
+
+/// A polyline: its stroke colour and its points.
+type Polyline = (String, Vec<(f64, f64)>);
+
+/// The SVG's texts and polylines.
+fn read_svg(path: &Path) -> (Vec<String>, Vec<Polyline>) {
+    let svg = std::fs::read_to_string(path).unwrap();
+    let texts = svg
+        .split("<text")
+        .skip(1)
+        .map(|t| {
+            let body = &t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()];
+            body.trim().replace("&amp;", "&")
+        })
+        .collect();
+    let attribute = |element: &str, name: &str| -> String {
+        let start = element.find(&format!("{name}=\"")).unwrap() + name.len() + 2;
+        element[start..].split('"').next().unwrap().to_string()
+    };
+    let lines = svg
+        .split("<polyline")
+        .skip(1)
+        .map(|p| {
+            let element = &p[..p.find("/>").unwrap()];
+            let points = attribute(element, "points")
+                .split_whitespace()
+                .map(|xy| {
+                    let (x, y) = xy.split_once(',').unwrap();
+                    (x.parse().unwrap(), y.parse().unwrap())
+                })
+                .collect();
+            (attribute(element, "stroke"), points)
+        })
+        .collect();
+    (texts, lines)
+}
+
+#[test]
+fn figure_3_has_the_curves_the_legend_and_the_reference_lines() {
+    let cmaes = run_dir("cma", "cmaes", &[310.0, 250.0, 190.0]);
+    let es = run_dir("orig", "es", &[900.0, 850.0, 800.0, 760.0]);
+    for log in [false, true] {
+        let out = std::env::temp_dir().join(format!("eant-plot-{}-{log}.svg", std::process::id()));
+        let mut args = vec!["plot", cmaes.to_str().unwrap(), es.to_str().unwrap()];
+        args.extend(["--out", out.to_str().unwrap()]);
+        if log {
+            args.push("--log");
+        }
+        let result = master(&args);
+        assert!(
+            result.status.success(),
+            "{}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        let (texts, lines) = read_svg(&out);
+        let names = [
+            "CMA-ES EANT (eant-plot-",
+            "EANT (ES) (eant-plot-",
+            "no movement (2721.77)",
+            "Image Jacobian (1391.01)",
+        ];
+        for name in names {
+            assert!(
+                texts.iter().any(|t| t.starts_with(name)),
+                "{name} in {texts:?}"
+            );
+        }
+        assert!(
+            texts.iter().any(|t| t == "exploration generation"),
+            "{texts:?}"
+        );
+        // The curves: as many points as generations, lower error drawn lower (larger y).
+        let curve = |n: usize| {
+            lines
+                .iter()
+                .find(|(_, p)| p.len() == n)
+                .unwrap_or_else(|| panic!("a curve of {n} points: {lines:?}"))
+                .1
+                .clone()
+        };
+        for points in [curve(3), curve(4)] {
+            assert!(
+                points
+                    .windows(2)
+                    .all(|w| w[1].0 > w[0].0 && w[1].1 > w[0].1),
+                "{points:?}"
+            );
+        }
+        assert!(curve(4)[0].1 < curve(3)[0].1, "900 is above 310");
+        // The reference lines: horizontal, as wide as the plot, no movement above the
+        // Image Jacobian, both above every curve.
+        let mut references: Vec<f64> = lines
+            .iter()
+            .filter(|(_, p)| p.len() == 2 && p[0].1 == p[1].1 && p[1].0 - p[0].0 > 500.0)
+            .map(|(_, p)| p[0].1)
+            .collect();
+        references.sort_by(f64::total_cmp);
+        let top_of_curves = curve(4)[0].1;
+        assert!(references.len() >= 2, "{lines:?}");
+        let (no_move, jacobian) = (references[0], references[1]);
+        assert!(
+            no_move < jacobian && jacobian < top_of_curves,
+            "{references:?}"
+        );
+    }
+}
+
+#[test]
+fn bad_run_directories_are_named() {
+    let out = std::env::temp_dir().join(format!("eant-plot-bad-{}.svg", std::process::id()));
+    let missing = std::env::temp_dir().join("eant-plot-no-such-run");
+    let said = master(&[
+        "plot",
+        missing.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(
+        !said.status.success() && err.contains("is not a run directory"),
+        "{err}"
+    );
+
+    let broken = run_dir("broken", "cmaes", &[300.0]);
+    std::fs::write(
+        broken.join("generations.jsonl"),
+        "{\"generation\":0,\"best_error\":null}\n",
+    )
+    .unwrap();
+    let said = master(&[
+        "plot",
+        broken.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(!said.status.success() && err.contains("line 1"), "{err}");
+
+    let fine = run_dir("fine", "cmaes", &[300.0]);
+    let nowhere = std::env::temp_dir().join("eant-plot-no-such-dir/fig.svg");
+    let said = master(&[
+        "plot",
+        fine.to_str().unwrap(),
+        "--out",
+        nowhere.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(!said.status.success() && err.contains("drawing"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

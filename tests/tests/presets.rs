@@ -1,0 +1,48 @@
+//! The experiment presets in `experiments/` load, and say what section 3.1 of the paper
+//! says; the original-EANT preset differs from the CMA-ES one only where the paper lists
+//! a difference.
+
+use eant_common::config::{RunConfig, Strategy};
+
+fn preset(name: &str) -> RunConfig {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../experiments")
+        .join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let config = RunConfig::from_toml(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+    config.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+    config
+}
+
+#[test]
+fn the_cmaes_preset_is_section_3_1() {
+    let c = preset("paper-cmaes.toml");
+    assert_eq!(c.strategy, Strategy::Cmaes);
+    assert_eq!(c.generations, 20);
+    assert_eq!(c.max_population, 20);
+    assert_eq!(c.structural_mutation_rate, 0.5);
+    assert_eq!(c.new_neuron_input_fraction, 0.5);
+    assert_eq!(c.runs_per_individual, 3);
+    assert_eq!(c.max_results_per_individual, 2);
+    assert!(c.mutation.add_subnetwork && c.mutation.add_forward_jumper);
+    assert!(!c.mutation.add_recurrent_jumper && !c.mutation.crossover);
+}
+
+#[test]
+fn the_original_eant_preset_differs_only_where_the_paper_says() {
+    let eant = preset("paper-eant.toml");
+    let mut expected = preset("paper-cmaes.toml");
+    expected.strategy = Strategy::Es;
+    expected.new_neuron_input_fraction = 1.0;
+    expected.es.population_factor = 7;
+    expected.es.generations = 15;
+    assert_eq!(eant, expected);
+}
+
+#[test]
+fn the_quick_preset_is_the_paper_settings_cut_short() {
+    let quick = preset("quick.toml");
+    let mut expected = preset("paper-cmaes.toml");
+    expected.generations = 5;
+    assert_eq!(quick, expected);
+}
