@@ -1,6 +1,6 @@
-//! The experiment presets in `experiments/` load, and say what section 3.1 of the paper
-//! says; the original-EANT preset differs from the CMA-ES one only where the paper lists
-//! a difference.
+//! `experiments/`: the presets load and say what section 3.1 of the paper says (the
+//! original-EANT preset differs from the CMA-ES one only where the paper lists a
+//! difference), and the published champions still score what is published.
 
 use eant_common::config::{RunConfig, Strategy};
 
@@ -45,4 +45,35 @@ fn the_quick_preset_is_the_paper_settings_cut_short() {
     let mut expected = preset("paper-cmaes.toml");
     expected.generations = 5;
     assert_eq!(quick, expected);
+}
+
+/// The champions in `experiments/results` still score what `scores.json` (and
+/// EXPERIMENTS.md) says, on both pose sets: a change to the simulator or the network
+/// that moves a published number fails here.
+#[test]
+fn the_exported_champions_score_what_is_published() {
+    use eant_common::genome::Genome;
+    use eant_common::servo::{PoseSet, ServoTask};
+
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results");
+    let scores: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("scores.json")).unwrap()).unwrap();
+    let sets = [
+        ("test", ServoTask::new(PoseSet::Test)),
+        ("train", ServoTask::new(PoseSet::Train)),
+    ];
+    let published = scores.as_object().unwrap();
+    assert!(published.len() >= 4, "{published:?}");
+    for (file, expected) in published {
+        let genome = Genome::from_json(&std::fs::read_to_string(dir.join(file)).unwrap())
+            .unwrap_or_else(|e| panic!("{file}: {e}"));
+        for (set, task) in &sets {
+            let error = task.evaluate_genome(&genome).unwrap().error;
+            let want = expected[set].as_f64().unwrap();
+            assert!(
+                (error - want).abs() <= 1e-9 * want,
+                "{file} on {set}: {error} vs {want}"
+            );
+        }
+    }
 }
