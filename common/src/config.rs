@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::genome::{Activation, MutationSettings};
 use crate::optim::{CmaesSettings, EsSettings};
+use crate::servo::PoseSet;
 
 /// Why a configuration was refused; the message names the key.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -84,8 +85,15 @@ pub struct CmaesConfig {
     /// scales network outputs so that useful weights are of order 0.1 to 1; from the
     /// minimal genome, 0.05–0.1 reached the lowest errors in 10,000 evaluations (BENCHMARKS.md).
     pub sigma0: f64,
+    /// σ₀ of a child's runs, which start from its parent's tuned weights; absent: `sigma0`.
+    /// From a tuned 80-weight champion, σ₀ = 0.1 finds nothing better in 10,000
+    /// evaluations where 0.01 gains 19 % (EXPERIMENTS.md).
+    pub child_sigma0: Option<f64>,
     /// Evaluation budget of one optimisation run.
     pub max_fevals: u64,
+    /// A budget that grows with the structure: a run of n weights gets
+    /// max(`max_fevals`, `fevals_per_weight` · n) evaluations; 0: `max_fevals` alone.
+    pub fevals_per_weight: u64,
     /// Candidates per iteration; by default 4 + ⌊3 ln n⌋ for n weights.
     pub population: Option<usize>,
     /// Stop when the recent best errors, and the current iteration's, range over less
@@ -101,7 +109,9 @@ impl Default for CmaesConfig {
     fn default() -> Self {
         CmaesConfig {
             sigma0: 0.1,
+            child_sigma0: None,
             max_fevals: 10_000,
+            fevals_per_weight: 0,
             population: None,
             tol_fun: 1e-4,
             tol_x: 1e-9,
@@ -111,10 +121,25 @@ impl Default for CmaesConfig {
 }
 
 impl CmaesConfig {
-    pub fn settings(&self) -> CmaesSettings {
+    /// The evaluation budget of one run on `weights` weights.
+    pub fn budget(&self, weights: usize) -> u64 {
+        self.max_fevals
+            .max(self.fevals_per_weight.saturating_mul(weights as u64))
+    }
+
+    /// σ₀ of a run: a child's (`has_parent`) or a generation-0 structure's.
+    pub fn sigma0_for(&self, has_parent: bool) -> f64 {
+        match self.child_sigma0 {
+            Some(sigma) if has_parent => sigma,
+            _ => self.sigma0,
+        }
+    }
+
+    /// The optimiser's settings for a run on `weights` weights.
+    pub fn settings(&self, weights: usize) -> CmaesSettings {
         CmaesSettings {
             population: self.population,
-            max_fevals: Some(self.max_fevals),
+            max_fevals: Some(self.budget(weights)),
             tol_fun: Some(self.tol_fun),
             tol_x: Some(self.tol_x),
             max_condition: Some(self.max_condition),
@@ -165,6 +190,9 @@ impl EsConfig {
 pub struct RunConfig {
     /// Every random stream of the run is derived from this seed (see `seed.rs`).
     pub seed: u64,
+    /// The poses the fitness sums over: `test` (the paper's 937) or `train` (the spec's
+    /// 2000-pose training set). Each champion is also scored on the other set.
+    pub fitness_set: PoseSet,
     /// Exploration generations to run, counting generation 0 (which optimises the
     /// minimal structure). The paper's Figure 3 shows generations 0–9 for CMA-ES.
     pub generations: u32,
@@ -195,6 +223,7 @@ impl Default for RunConfig {
     fn default() -> Self {
         RunConfig {
             seed: 1,
+            fitness_set: PoseSet::Test,
             generations: 10,
             target_error: None,
             max_population: 20,
@@ -310,6 +339,9 @@ impl RunConfig {
         )?;
         let c = &self.cmaes;
         check_positive("cmaes.sigma0", c.sigma0)?;
+        if let Some(sigma) = c.child_sigma0 {
+            check_positive("cmaes.child_sigma0", sigma)?;
+        }
         check_at_least("cmaes.max_fevals", c.max_fevals, 1, "[1, ∞)")?;
         if let Some(lambda) = c.population {
             check_at_least("cmaes.population", lambda as u64, 2, "[2, ∞)")?;
@@ -382,6 +414,34 @@ mod tests {
             (14, 30)
         );
         assert_eq!(RunConfig::from_toml(&custom.to_toml()).unwrap(), custom);
+        let beyond = RunConfig::from_toml(
+            "fitness_set = \"train\"\n[cmaes]\nchild_sigma0 = 0.01\nfevals_per_weight = 300\n",
+        )
+        .unwrap();
+        assert_eq!(beyond.fitness_set, PoseSet::Train);
+        assert_eq!(RunConfig::from_toml(&beyond.to_toml()).unwrap(), beyond);
+    }
+
+    #[test]
+    fn the_budget_grows_with_the_weights_and_children_get_their_own_sigma() {
+        let paper = CmaesConfig::default();
+        assert_eq!((paper.budget(30), paper.budget(180)), (10_000, 10_000));
+        assert_eq!(
+            (paper.sigma0_for(false), paper.sigma0_for(true)),
+            (0.1, 0.1)
+        );
+        let scaled = CmaesConfig {
+            fevals_per_weight: 300,
+            child_sigma0: Some(0.01),
+            ..paper
+        };
+        // 300 · 30 = 9,000 is under the floor of 10,000; 300 · 80 = 24,000 is not.
+        assert_eq!((scaled.budget(30), scaled.budget(80)), (10_000, 24_000));
+        assert_eq!(scaled.settings(80).max_fevals, Some(24_000));
+        assert_eq!(
+            (scaled.sigma0_for(false), scaled.sigma0_for(true)),
+            (0.1, 0.01)
+        );
     }
 
     fn refused(text: &str) -> String {
@@ -401,6 +461,10 @@ mod tests {
         );
         let runs = refused("runs_per_individual = 0\n");
         assert!(runs.contains("runs_per_individual"), "{runs}");
+        let child = refused("[cmaes]\nchild_sigma0 = 0.0\n");
+        assert!(child.contains("cmaes.child_sigma0"), "{child}");
+        let set = refused("fitness_set = \"validation\"\n");
+        assert!(set.contains("validation"), "{set}");
         let sigma = refused("[es]\nsigma0 = -1.0\n");
         assert!(sigma.contains("es.sigma0"), "{sigma}");
         let crossover = refused("[mutation]\ncrossover = true\n");

@@ -1,7 +1,9 @@
 //! `eant-master plot`: the paper's Figure 3 from run directories. The error e (the
 //! negative fitness) of each generation's best individual against the exploration
 //! generation, one curve per run, with the no-movement and Image Jacobian errors as
-//! horizontal reference lines. SVG through plotters, with text left to the viewer's fonts,
+//! horizontal reference lines. Every curve is on the paper's 937 poses: a run fitted to
+//! the 2000 training poses is drawn with its champions' held-out errors, which are on the
+//! 937. SVG through plotters, with text left to the viewer's fonts,
 //! so no font library is needed.
 
 use std::path::{Path, PathBuf};
@@ -35,6 +37,10 @@ pub fn read_run(dir: &Path) -> Result<Curve> {
     let log_path = dir.join("generations.jsonl");
     let log = std::fs::read_to_string(&log_path)
         .with_context(|| format!("cannot read {}", log_path.display()))?;
+    let (column, fitted) = match config.fitness_set {
+        PoseSet::Test => ("best_error", ""),
+        PoseSet::Train => ("champion_heldout_error", ", fitted on 2000 poses"),
+    };
     let mut points = Vec::new();
     for (n, line) in log
         .lines()
@@ -46,13 +52,11 @@ pub fn read_run(dir: &Path) -> Result<Curve> {
         let generation = value["generation"]
             .as_u64()
             .and_then(|g| u32::try_from(g).ok());
-        let error = value["best_error"]
-            .as_f64()
-            .filter(|e| e.is_finite() && *e > 0.0);
+        let error = value[column].as_f64().filter(|e| e.is_finite() && *e > 0.0);
         match (generation, error) {
             (Some(g), Some(e)) => points.push((g, e)),
             _ => bail!(
-                "{} line {}: needs a generation and a positive, finite best_error",
+                "{} line {}: needs a generation and a positive, finite {column}",
                 log_path.display(),
                 n + 1
             ),
@@ -66,7 +70,7 @@ pub fn read_run(dir: &Path) -> Result<Curve> {
         |n| n.to_string_lossy().into_owned(),
     );
     Ok(Curve {
-        label: format!("{} ({name})", strategy_label(config.strategy)),
+        label: format!("{} ({name}{fitted})", strategy_label(config.strategy)),
         points,
     })
 }

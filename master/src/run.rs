@@ -68,7 +68,7 @@ fn run_id(config: &RunConfig) -> String {
 
 pub fn run(args: &RunArgs) -> Result<()> {
     let config = effective_config(args)?;
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(config.fitness_set);
     let initial = Genome::minimal(task.inputs(), task.outputs())?;
     if !args.listen.ip().is_loopback() && args.token.is_none() {
         bail!(
@@ -81,7 +81,12 @@ pub fn run(args: &RunArgs) -> Result<()> {
             "no TLS: the token and the jobs cross the network in plaintext (see --tls-cert)");
     }
     let run_id = run_id(&config);
-    let mut reporter = FileReporter::create(&args.out, args.overwrite, run_id.clone())?;
+    let mut reporter = FileReporter::create(
+        &args.out,
+        args.overwrite,
+        run_id.clone(),
+        config.fitness_set,
+    )?;
     tracing::info!(
         run_id,
         out = %args.out.display(),
@@ -99,7 +104,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         let task: std::sync::Arc<dyn Task> = std::sync::Arc::new(task);
         let spec = eant_proto::v1::TaskSpec {
             name: "servo".into(),
-            pose_set: PoseSet::Test.name().into(),
+            pose_set: config.fitness_set.name().into(),
         };
         let options = crate::cluster::ClusterOptions {
             run_id: run_id.clone(),
@@ -149,7 +154,9 @@ pub struct FileReporter {
     generations: std::fs::File,
     progress: bool,
     run_id: String,
-    /// The 2000 poses no run is fitted to: each champion's generalisation.
+    /// How many poses the fitness sums over.
+    fitness_poses: usize,
+    /// The pose set the run is not fitted to: each champion's generalisation.
     heldout: ServoTask,
     /// The last champion's (fitness-set, held-out) errors.
     last: Option<(f64, f64)>,
@@ -157,7 +164,12 @@ pub struct FileReporter {
 
 impl FileReporter {
     /// Refuses a directory that holds another run's results unless `overwrite`.
-    pub fn create(dir: &Path, overwrite: bool, run_id: String) -> Result<Self> {
+    pub fn create(
+        dir: &Path,
+        overwrite: bool,
+        run_id: String,
+        fitness_set: PoseSet,
+    ) -> Result<Self> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
         let log = dir.join("generations.jsonl");
@@ -174,7 +186,8 @@ impl FileReporter {
             generations,
             progress: std::io::stderr().is_terminal(),
             run_id,
-            heldout: ServoTask::new(PoseSet::Train),
+            fitness_poses: ServoTask::new(fitness_set).starts().len(),
+            heldout: ServoTask::new(fitness_set.held_out()),
             last: None,
         })
     }
@@ -188,7 +201,7 @@ impl FileReporter {
             if figure { ", fitness.svg" } else { "" }
         );
         if let Some((error, heldout)) = self.last {
-            let test_poses = ServoTask::new(PoseSet::Test).starts().len() as f64;
+            let test_poses = self.fitness_poses as f64;
             let heldout_poses = self.heldout.starts().len() as f64;
             text = format!(
                 "champion: e = {error:.2} on the {test_poses} fitness poses ({:.3} a pose), \

@@ -131,6 +131,59 @@ fn figure_3_has_the_curves_the_legend_and_the_reference_lines() {
 }
 
 #[test]
+fn a_run_fitted_on_the_training_poses_is_drawn_on_the_937() {
+    let dir = run_dir("train", "cmaes", &[]);
+    std::fs::write(
+        dir.join("config.toml"),
+        "strategy = \"cmaes\"\nfitness_set = \"train\"\n",
+    )
+    .unwrap();
+    // best_error is on the 2000 poses, above both reference lines; the held-out column
+    // is the champion on the 937, below them.
+    std::fs::write(
+        dir.join("generations.jsonl"),
+        "{\"generation\":0,\"best_error\":6000.0,\"champion_heldout_error\":300.0}\n\
+         {\"generation\":1,\"best_error\":5000.0,\"champion_heldout_error\":250.0}\n",
+    )
+    .unwrap();
+    let out = std::env::temp_dir().join(format!("eant-plot-train-{}.svg", std::process::id()));
+    let result = master(&[
+        "plot",
+        dir.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let (texts, lines) = read_svg(&out);
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.starts_with("CMA-ES EANT (eant-plot-")
+                && t.ends_with("fitted on 2000 poses)")),
+        "{texts:?}"
+    );
+    // The run's curve: the first palette colour across the plot (not its legend swatch).
+    let curve = &lines
+        .iter()
+        .find(|(colour, p)| colour == "#0072B2" && p.len() == 2 && p[1].0 - p[0].0 > 500.0)
+        .expect("the run's curve")
+        .1;
+    // The wide horizontal lines, top down: no movement, the Image Jacobian, the x axis.
+    let mut horizontal: Vec<f64> = lines
+        .iter()
+        .filter(|(_, p)| p.len() == 2 && p[0].1 == p[1].1 && p[1].0 - p[0].0 > 500.0)
+        .map(|(_, p)| p[0].1)
+        .collect();
+    horizontal.sort_by(f64::total_cmp);
+    let jacobian = horizontal[1];
+    assert!(curve[0].1 > jacobian, "300 is below 1391: {lines:?}");
+}
+
+#[test]
 fn bad_run_directories_are_named() {
     let out = std::env::temp_dir().join(format!("eant-plot-bad-{}.svg", std::process::id()));
     let missing = std::env::temp_dir().join("eant-plot-no-such-run");

@@ -17,7 +17,12 @@ fn out_dir(name: &str) -> PathBuf {
 /// A small run on `threads` threads: by default one embedded worker per thread on a
 /// loopback ephemeral port; `extra` adds flags (e.g. `--in-process`).
 fn run_small(name: &str, threads: &str, extra: &[&str]) -> PathBuf {
-    let config = scratch(&format!("{name}.toml"), SMALL);
+    run_config(name, SMALL, threads, extra)
+}
+
+/// A run of the settings `toml`, checked as `run_small` says.
+fn run_config(name: &str, toml: &str, threads: &str, extra: &[&str]) -> PathBuf {
+    let config = scratch(&format!("{name}.toml"), toml);
     let out = out_dir(name);
     let mut args = vec![
         "run",
@@ -185,6 +190,67 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
     assert!(!again.status.success());
     let err = String::from_utf8(again.stderr).unwrap();
     assert!(err.contains("already holds a run's results"), "{err}");
+}
+
+/// `eval`'s error of a run's champion on one pose set.
+fn champion_error(run: &Path, set: &str) -> f64 {
+    let eval = master(&[
+        "eval",
+        run.join("champion.json").to_str().unwrap(),
+        "--set",
+        set,
+        "--json",
+    ]);
+    let said: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    said["error"].as_f64().unwrap()
+}
+
+#[test]
+fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
+    // Fitted on the 2000 training poses, with its own σ₀ for children and a budget of
+    // 8 evaluations a weight (240 for the minimal 30 weights, over max_fevals = 120).
+    let beyond = format!("{SMALL}child_sigma0 = 0.02\nfevals_per_weight = 8\n").replacen(
+        "generations = 3\n",
+        "generations = 3\nfitness_set = \"train\"\n",
+        1,
+    );
+    let cluster = run_config("beyond-cluster", &beyond, "2", &[]);
+    let in_process = run_config("beyond-in-process", &beyond, "1", &["--in-process"]);
+    let lines = generations_without_time(&cluster);
+    assert_eq!(lines, generations_without_time(&in_process));
+    // best_error is on the training poses and the held-out error on the paper's 937.
+    let last = lines.last().unwrap();
+    let best = last["best_error"].as_f64().unwrap();
+    let heldout = last["champion_heldout_error"].as_f64().unwrap();
+    assert_eq!(champion_error(&cluster, "train"), best);
+    assert_eq!(champion_error(&cluster, "test"), heldout);
+    // Generation 0: 3 runs of whole iterations of λ = 4 + ⌊3 ln 30⌋ = 14 within 240
+    // evaluations, plus each run's start (120 alone would allow 8 iterations, not 17).
+    let lambda = 4 + (3.0 * 30f64.ln()).floor() as u64;
+    assert_eq!(
+        lines[0]["generation_fevals"],
+        3 * ((240 / lambda) * lambda + 1),
+        "{:?}",
+        lines[0]
+    );
+    let config = std::fs::read_to_string(cluster.join("config.toml")).unwrap();
+    for key in [
+        "fitness_set = \"train\"",
+        "child_sigma0 = 0.02",
+        "fevals_per_weight = 8",
+    ] {
+        assert!(config.contains(key), "{key} in {config}");
+    }
+    // The child σ₀ is used: without it, the children's runs (generation 1 on) differ.
+    let plain = run_config(
+        "beyond-plain",
+        &beyond.replace("child_sigma0 = 0.02\n", ""),
+        "1",
+        &["--in-process"],
+    );
+    let plain_lines = generations_without_time(&plain);
+    assert_eq!(plain_lines[0], lines[0]);
+    assert_ne!(plain_lines[1..], lines[1..]);
 }
 
 #[test]

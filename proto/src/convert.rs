@@ -150,6 +150,8 @@ pub fn settings_to_wire(s: &ExploitSettings) -> v1::ExploitSettings {
             tol_fun: s.cmaes.tol_fun,
             tol_x: s.cmaes.tol_x,
             max_condition: s.cmaes.max_condition,
+            child_sigma0: s.cmaes.child_sigma0.unwrap_or(0.0),
+            fevals_per_weight: s.cmaes.fevals_per_weight,
         }),
         es: Some(v1::EsSettings {
             sigma0: s.es.sigma0,
@@ -183,7 +185,10 @@ pub fn settings_from_wire(s: &v1::ExploitSettings) -> Result<ExploitSettings, Wi
         runs: s.runs as usize,
         cmaes: CmaesConfig {
             sigma0: cmaes.sigma0,
+            // Exactly 0.0 is "absent"; anything else (a negative or NaN too) is checked below.
+            child_sigma0: (cmaes.child_sigma0 != 0.0).then_some(cmaes.child_sigma0),
             max_fevals: cmaes.max_fevals,
+            fevals_per_weight: cmaes.fevals_per_weight,
             population: (cmaes.population != 0).then_some(cmaes.population as usize),
             tol_fun: cmaes.tol_fun,
             tol_x: cmaes.tol_x,
@@ -270,6 +275,7 @@ pub fn job_to_wire(job_id: u64, attempt: u32, job: &ExploitJob) -> v1::Job {
         genome: Some(genome_to_wire(&job.genome)),
         settings: Some(settings_to_wire(&job.settings)),
         seed: job.run_seed,
+        parent_id: job.parent,
     }
 }
 
@@ -284,7 +290,7 @@ pub fn job_from_wire(job: &v1::Job, max_genes: usize) -> Result<(u64, u32, Explo
     let exploit = ExploitJob {
         generation: job.generation,
         individual: job.individual_id,
-        parent: None,
+        parent: job.parent_id,
         genome: genome_from_wire(genome, max_genes)?,
         settings: settings_from_wire(settings)?,
         run_seed: job.seed,
@@ -334,7 +340,17 @@ mod tests {
             run_seed: 99,
         };
         let wire = job_to_wire(5, 2, &job);
-        assert_eq!(job_from_wire(&wire, MAX_GENES).unwrap(), (5, 2, job));
+        assert_eq!(
+            job_from_wire(&wire, MAX_GENES).unwrap(),
+            (5, 2, job.clone())
+        );
+        // The optional CMA-ES keys cross too, set and unset.
+        let mut tuned = job;
+        tuned.parent = Some(4);
+        tuned.settings.cmaes.child_sigma0 = Some(0.01);
+        tuned.settings.cmaes.fevals_per_weight = 300;
+        let wire = job_to_wire(6, 0, &tuned);
+        assert_eq!(job_from_wire(&wire, MAX_GENES).unwrap(), (6, 0, tuned));
         for (termination, _) in TERMINATIONS {
             let result = RunResult {
                 run: 2,
@@ -385,6 +401,16 @@ mod tests {
         let mut runs = good.clone();
         runs.settings.as_mut().unwrap().runs = 0;
         assert!(said(runs).contains("runs_per_individual"));
+        let mut child_sigma = good.clone();
+        child_sigma
+            .settings
+            .as_mut()
+            .unwrap()
+            .cmaes
+            .as_mut()
+            .unwrap()
+            .child_sigma0 = -0.01;
+        assert!(said(child_sigma).contains("cmaes.child_sigma0"));
         let mut sigma = good;
         sigma
             .settings

@@ -9,8 +9,10 @@ pub mod tls;
 pub const FILE_DESCRIPTOR_SET: &[u8] =
     include_bytes!(concat!(env!("OUT_DIR"), "/eant_descriptor.bin"));
 
-/// The protocol version a worker must announce to register.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// The protocol version a worker must announce to register. 2: `CmaesSettings` gained
+/// `child_sigma0` and `fevals_per_weight`, and `Job` its `parent_id`, which a version-1
+/// worker would ignore and so silently optimise with other settings.
+pub const PROTOCOL_VERSION: u32 = 2;
 
 #[allow(clippy::all, missing_docs)]
 pub mod v1 {

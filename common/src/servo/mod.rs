@@ -40,11 +40,12 @@ pub const INPUTS: usize = 10;
 pub const OUTPUTS: usize = 3;
 
 /// Which pose set a task uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum PoseSet {
     /// The 937 poses of the paper's fitness.
     Test,
-    /// The 2000 held-out poses after them.
+    /// The 2000 poses after them: the spec's recommended training set.
     Train,
 }
 
@@ -53,6 +54,14 @@ impl PoseSet {
         match self {
             PoseSet::Test => "test",
             PoseSet::Train => "train",
+        }
+    }
+
+    /// The set a run fitted to this one is judged on.
+    pub fn held_out(self) -> PoseSet {
+        match self {
+            PoseSet::Test => PoseSet::Train,
+            PoseSet::Train => PoseSet::Test,
         }
     }
 }
