@@ -8,4 +8,5 @@ pub mod plot;
 pub mod run;
 pub mod scheduler;
 pub mod status;
+pub mod table;
 pub mod tools;

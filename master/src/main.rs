@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use eant_common::config::Strategy;
 use eant_common::genome::Genome;
 use eant_common::servo::PoseSet;
-use eant_master::{plot, run, status, tools};
+use eant_master::{plot, run, status, table, tools};
 
 #[derive(Parser)]
 #[command(
@@ -164,6 +164,16 @@ enum Command {
         #[arg(long)]
         log: bool,
     },
+    /// The results table (Markdown) from run directories: each champion's error on both
+    /// pose sets, its size, the evaluations and the wall time so far.
+    Table {
+        /// Run directories (each with config.toml and generations.jsonl).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Generations to list (repeatable); default: each run's last.
+        #[arg(long = "at")]
+        generations: Vec<u32>,
+    },
     /// Genome tools: make the minimal genome, or check and describe a genome file.
     #[command(subcommand)]
     Genome(GenomeCommand),
@@ -270,6 +280,7 @@ fn run(cli: Cli) -> Result<()> {
             status::status(&master, token, tls.as_ref(), json)?;
         }
         Command::Plot { runs, out, log } => plot::plot(&runs, &out, log)?,
+        Command::Table { runs, generations } => table::table(&runs, &generations)?,
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
         Command::Eval { genome, set, json } => tools::eval(&genome, set.into(), json)?,
         Command::Genome(GenomeCommand::Minimal { inputs, outputs }) => {

@@ -1,0 +1,195 @@
+//! `eant-master table`: the results table of EXPERIMENTS.md from run directories, one
+//! Markdown row per run and generation. Every row gives the champion's error on both
+//! pose sets, whichever the run was fitted to, so that train- and test-fitted runs sit in
+//! one table: e on the paper's 937 poses, e on the 2000 training poses, the RMS marker
+//! error on the 937, the error per pose on the fitted and the held-out set and their gap.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use eant_common::config::RunConfig;
+use eant_common::servo::PoseSet;
+
+/// One generation of one run, as its generations.jsonl line says.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub run: String,
+    pub generation: u32,
+    pub fitted: PoseSet,
+    /// The champion's e on the 937 test poses and on the 2000 training poses.
+    pub test_error: f64,
+    pub train_error: f64,
+    pub neurons: u64,
+    pub weights: u64,
+    pub fevals: u64,
+    pub wall_seconds: f64,
+}
+
+const TEST_POSES: f64 = 937.0;
+const TRAIN_POSES: f64 = 2000.0;
+
+impl Row {
+    /// Held-out error per pose over fitted error per pose, minus 1.
+    pub fn gap(&self) -> f64 {
+        let (test, train) = (self.test_error / TEST_POSES, self.train_error / TRAIN_POSES);
+        match self.fitted {
+            PoseSet::Test => train / test - 1.0,
+            PoseSet::Train => test / train - 1.0,
+        }
+    }
+
+    fn markdown(&self) -> String {
+        let per_pose = |e: f64, n: f64| format!("{:.3}", e / n);
+        let (fit, held) = match self.fitted {
+            PoseSet::Test => (
+                per_pose(self.test_error, TEST_POSES),
+                per_pose(self.train_error, TRAIN_POSES),
+            ),
+            PoseSet::Train => (
+                per_pose(self.train_error, TRAIN_POSES),
+                per_pose(self.test_error, TEST_POSES),
+            ),
+        };
+        format!(
+            "| {}, generation {} | {} | {:.2} | {:.2} | {:.3} | {fit} / {held} | {:+.0} % | {} / {} | {} | {:.0} s |",
+            self.run,
+            self.generation,
+            self.fitted.name(),
+            self.test_error,
+            self.train_error,
+            (self.test_error / (4.0 * TEST_POSES)).sqrt(),
+            100.0 * self.gap(),
+            self.neurons,
+            self.weights,
+            thousands(self.fevals),
+            self.wall_seconds,
+        )
+    }
+}
+
+pub const HEADER: &str = "| run | fitted on | e (937) | e (2000) | RMS mm (937) | per pose (fitted / held-out) | gap | neurons / weights | fevals | wall |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|";
+
+fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// The rows of `dir` at `generations` (each must be in its log), or at its last one.
+pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
+    let config_path = dir.join("config.toml");
+    let config_text = std::fs::read_to_string(&config_path)
+        .with_context(|| format!("{} is not a run directory", dir.display()))?;
+    let config =
+        RunConfig::from_toml(&config_text).with_context(|| format!("{}", config_path.display()))?;
+    let log_path = dir.join("generations.jsonl");
+    let log = std::fs::read_to_string(&log_path)
+        .with_context(|| format!("cannot read {}", log_path.display()))?;
+    let run = dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let mut rows = Vec::new();
+    for (n, line) in log
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let at = || format!("{} line {}", log_path.display(), n + 1);
+        let value: serde_json::Value = serde_json::from_str(line).with_context(at)?;
+        let number = |key: &str| {
+            value[key]
+                .as_f64()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .with_context(|| format!("{}: no finite, non-negative {key}", at()))
+        };
+        let count = |key: &str| {
+            value[key]
+                .as_u64()
+                .with_context(|| format!("{}: no count {key}", at()))
+        };
+        let (best, heldout) = (number("best_error")?, number("champion_heldout_error")?);
+        let (test_error, train_error) = match config.fitness_set {
+            PoseSet::Test => (best, heldout),
+            PoseSet::Train => (heldout, best),
+        };
+        rows.push(Row {
+            run: run.clone(),
+            generation: u32::try_from(count("generation")?).with_context(at)?,
+            fitted: config.fitness_set,
+            test_error,
+            train_error,
+            neurons: count("best_neurons")?,
+            weights: count("best_weights")?,
+            fevals: count("fevals")?,
+            wall_seconds: number("wall_seconds")?,
+        });
+    }
+    if generations.is_empty() {
+        return match rows.pop() {
+            Some(last) => Ok(vec![last]),
+            None => bail!("{} has no finished generation", log_path.display()),
+        };
+    }
+    generations
+        .iter()
+        .map(|&g| {
+            rows.iter()
+                .find(|r| r.generation == g)
+                .cloned()
+                .with_context(|| format!("{} has no generation {g}", log_path.display()))
+        })
+        .collect()
+}
+
+/// Prints the header and every run's rows.
+pub fn table(runs: &[PathBuf], generations: &[u32]) -> Result<()> {
+    let mut text = HEADER.to_string();
+    for dir in runs {
+        for row in read_rows(dir, generations)? {
+            text.push('\n');
+            text.push_str(&row.markdown());
+        }
+    }
+    println!("{text}");
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_gap_compares_errors_per_pose_in_the_fitted_direction() {
+        let row = Row {
+            run: "r".into(),
+            generation: 9,
+            fitted: PoseSet::Test,
+            test_error: 191.31,
+            train_error: 563.94,
+            neurons: 11,
+            weights: 80,
+            fevals: 4_378_212,
+            wall_seconds: 504.6,
+        };
+        // 563.94 / 2000 against 191.31 / 937: the published 38 %.
+        assert!((row.gap() - 0.381).abs() < 1e-3, "{}", row.gap());
+        let swapped = Row {
+            fitted: PoseSet::Train,
+            ..row.clone()
+        };
+        assert!((swapped.gap() - (1.0 / 1.381 - 1.0)).abs() < 1e-3);
+        assert_eq!(
+            row.markdown(),
+            "| r, generation 9 | test | 191.31 | 563.94 | 0.226 | 0.204 / 0.282 | +38 % | 11 / 80 | 4,378,212 | 505 s |"
+        );
+        assert_eq!(thousands(999), "999");
+        assert_eq!(thousands(1_000), "1,000");
+    }
+}

@@ -1,0 +1,99 @@
+//! `eant-master table`: rows from run directories, with both pose sets' errors in their
+//! own columns whichever set a run was fitted to, and bad requests named.
+
+use std::path::PathBuf;
+
+use eant_tests::master;
+
+fn run_dir(name: &str, config: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("eant-table-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("config.toml"), config).unwrap();
+    let line = |g: u32, best: f64, heldout: f64| {
+        format!(
+            "{{\"generation\":{g},\"best_error\":{best},\"champion_heldout_error\":{heldout},\"best_neurons\":{},\"best_weights\":{},\"fevals\":{},\"wall_seconds\":{}}}\n",
+            3 + g,
+            30 + 10 * g,
+            30_000 * (g + 1),
+            1.5 * g as f64
+        )
+    };
+    std::fs::write(
+        dir.join("generations.jsonl"),
+        line(0, 700.0, 350.0) + &line(1, 600.0, 300.0),
+    )
+    .unwrap();
+    dir
+}
+
+fn stdout_of(args: &[&str]) -> String {
+    let result = master(args);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    String::from_utf8(result.stdout).unwrap()
+}
+
+#[test]
+fn rows_put_each_pose_set_in_its_column() {
+    let train = run_dir("train", "fitness_set = \"train\"\n");
+    let test = run_dir("test", "");
+    let text = stdout_of(&[
+        "table",
+        train.to_str().unwrap(),
+        test.to_str().unwrap(),
+        "--at",
+        "0",
+        "--at",
+        "1",
+    ]);
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows.len(), 2 + 4, "{text}");
+    assert!(
+        rows[0].starts_with("| run | fitted on | e (937) | e (2000)"),
+        "{text}"
+    );
+    // Fitted on the 2000: its best error (600) is the e (2000) column, its held-out
+    // error (300) the e (937) one; 300/937 against 600/2000 is a +7 % gap.
+    let name = train.file_name().unwrap().to_str().unwrap();
+    assert_eq!(
+        rows[3],
+        format!(
+            "| {name}, generation 1 | train | 300.00 | 600.00 | 0.283 | 0.300 / 0.320 | +7 % | 4 / 40 | 60,000 | 2 s |"
+        )
+    );
+    // Fitted on the 937: the other way round, a gap of 300/2000 against 600/937.
+    assert!(
+        rows[5].contains("| test | 600.00 | 300.00 |") && rows[5].contains("| -77 % |"),
+        "{text}"
+    );
+    // Without --at: each run's last generation only.
+    let last = stdout_of(&["table", test.to_str().unwrap()]);
+    assert_eq!(last.lines().count(), 3, "{last}");
+    assert!(last.contains("generation 1 |"), "{last}");
+}
+
+#[test]
+fn a_missing_generation_or_field_is_named() {
+    let dir = run_dir("missing", "");
+    let said = master(&["table", dir.to_str().unwrap(), "--at", "7"]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(
+        !said.status.success() && err.contains("has no generation 7"),
+        "{err}"
+    );
+    std::fs::write(
+        dir.join("generations.jsonl"),
+        "{\"generation\":0,\"best_error\":5.0}\n",
+    )
+    .unwrap();
+    let said = master(&["table", dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(
+        !said.status.success() && err.contains("line 1") && err.contains("champion_heldout_error"),
+        "{err}"
+    );
+}
