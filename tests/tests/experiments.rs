@@ -47,6 +47,14 @@ fn the_quick_preset_is_the_paper_settings_cut_short() {
     assert_eq!(quick, expected);
 }
 
+#[test]
+fn the_beyond_preset_changes_only_the_childrens_step_size() {
+    let beyond = preset("beyond-cmaes.toml");
+    let mut expected = preset("paper-cmaes.toml");
+    expected.cmaes.child_sigma0 = Some(0.01);
+    assert_eq!(beyond, expected);
+}
+
 /// The champions in `experiments/results` still score what `scores.json` (and
 /// EXPERIMENTS.md) says, on both pose sets: a change to the simulator or the network
 /// that moves a published number fails here.
