@@ -78,9 +78,10 @@ fn main() {
             let held = heldout.evaluate_genome(&refined).expect("evaluable");
             let errors: Vec<String> = results.iter().map(|r| format!("{:.2}", r.error)).collect();
             println!(
-                "{{\"sigma0\":{sigma0},\"max_fevals\":{budget},\"best\":{:.2},\"runs\":[{}],\"heldout\":{:.2},\"lost_marker_poses\":[{},{}],\"median_per_pose\":[{:.4},{:.4}],\"termination\":\"{:?}\",\"seconds\":{:.1}}}",
+                "{{\"sigma0\":{sigma0},\"max_fevals\":{budget},\"best\":{:.2},\"runs\":[{}],\"fitted_normative\":{:.2},\"heldout\":{:.2},\"lost_marker_poses\":[{},{}],\"median_per_pose\":[{:.4},{:.4}],\"termination\":\"{:?}\",\"seconds\":{:.1}}}",
                 best.error,
                 errors.join(","),
+                fitted.error,
                 held.error,
                 fitted.lost_marker_poses,
                 held.lost_marker_poses,

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::genome::{Activation, MutationSettings};
 use crate::optim::{CmaesSettings, EsSettings};
-use crate::servo::PoseSet;
+use crate::servo::{MAX_MARGIN, PoseSet};
 
 /// Why a configuration was refused; the message names the key.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -193,6 +193,10 @@ pub struct RunConfig {
     /// The poses the fitness sums over: `test` (the paper's 937) or `train` (the spec's
     /// 2000-pose training set). Each champion is also scored on the other set.
     pub fitness_set: PoseSet,
+    /// Fit to a stricter objective: markers within this many mm of the chip's edge
+    /// (8/3 × 2 mm) count as lost. 0: the paper's e. Every reported error is the
+    /// paper's e, whatever the margin.
+    pub fitness_margin: f64,
     /// Exploration generations to run, counting generation 0 (which optimises the
     /// minimal structure). The paper's Figure 3 shows generations 0–9 for CMA-ES.
     pub generations: u32,
@@ -224,6 +228,7 @@ impl Default for RunConfig {
         RunConfig {
             seed: 1,
             fitness_set: PoseSet::Test,
+            fitness_margin: 0.0,
             generations: 10,
             target_error: None,
             max_population: 20,
@@ -289,6 +294,13 @@ impl RunConfig {
             && !(target.is_finite() && target >= 0.0)
         {
             return Err(out_of_range("target_error", target, "[0, ∞)"));
+        }
+        if !(0.0..MAX_MARGIN).contains(&self.fitness_margin) {
+            return Err(out_of_range(
+                "fitness_margin",
+                self.fitness_margin,
+                "[0, 0.5) mm",
+            ));
         }
         check_at_least("max_population", self.max_population as u64, 1, "[1, ∞)")?;
         let rate = self.structural_mutation_rate;
@@ -415,10 +427,13 @@ mod tests {
         );
         assert_eq!(RunConfig::from_toml(&custom.to_toml()).unwrap(), custom);
         let beyond = RunConfig::from_toml(
-            "fitness_set = \"train\"\n[cmaes]\nchild_sigma0 = 0.01\nfevals_per_weight = 300\n",
+            "fitness_set = \"train\"\nfitness_margin = 0.03\n[cmaes]\nchild_sigma0 = 0.01\nfevals_per_weight = 300\n",
         )
         .unwrap();
-        assert_eq!(beyond.fitness_set, PoseSet::Train);
+        assert_eq!(
+            (beyond.fitness_set, beyond.fitness_margin),
+            (PoseSet::Train, 0.03)
+        );
         assert_eq!(RunConfig::from_toml(&beyond.to_toml()).unwrap(), beyond);
     }
 
@@ -463,6 +478,8 @@ mod tests {
         assert!(runs.contains("runs_per_individual"), "{runs}");
         let child = refused("[cmaes]\nchild_sigma0 = 0.0\n");
         assert!(child.contains("cmaes.child_sigma0"), "{child}");
+        let margin = refused("fitness_margin = 0.5\n");
+        assert!(margin.contains("fitness_margin"), "{margin}");
         let set = refused("fitness_set = \"validation\"\n");
         assert!(set.contains("validation"), "{set}");
         let sigma = refused("[es]\nsigma0 = -1.0\n");

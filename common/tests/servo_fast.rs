@@ -128,3 +128,56 @@ fn fingerprint_is_stable_and_tells_the_sets_apart() {
         ServoTask::new(PoseSet::Train).fingerprint()
     );
 }
+
+#[test]
+fn a_margin_scores_markers_near_the_edge_as_lost_on_both_paths() {
+    let spec = ServoTask::new(PoseSet::Test);
+    let strict = ServoTask::with_margin(PoseSet::Test, 0.05).unwrap();
+    assert_eq!(
+        ServoTask::with_margin(PoseSet::Test, 0.0)
+            .unwrap()
+            .fingerprint(),
+        spec.fingerprint(),
+        "a zero margin is the spec's task"
+    );
+    assert_ne!(strict.fingerprint(), spec.fingerprint());
+    for bad in [-0.01, 0.5, f64::NAN] {
+        let err = ServoTask::with_margin(PoseSet::Test, bad).err().unwrap();
+        assert!(err.to_string().contains("scoring margin"), "{err}");
+    }
+    // Random linear controllers, gentle to wild: the margin never lowers a pose's error,
+    // raises some, and the fast path still agrees with the normative one.
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut g = Genome::minimal(10, 3).unwrap();
+    let mut raised = 0;
+    for case in 0..40 {
+        let scale = [0.02, 0.1, 0.3, 1.0][case % 4];
+        let w: Vec<f64> = (0..g.weight_count())
+            .map(|_| rng.random_range(-scale..scale))
+            .collect();
+        g.set_weights(&w).unwrap();
+        let e = spec.evaluate_genome(&g).unwrap();
+        let strict_e = strict.evaluate_genome(&g).unwrap();
+        for (i, (a, b)) in e.per_pose.iter().zip(&strict_e.per_pose).enumerate() {
+            assert!(b >= a, "case {case}, pose {i}: {b} < {a}");
+        }
+        raised += (strict_e.error > e.error) as u32;
+        assert!(strict_e.lost_marker_poses >= e.lost_marker_poses);
+        let fast = strict.evaluator(&g).unwrap().error(&w).unwrap();
+        assert!(
+            (fast - strict_e.error).abs() <= 1e-9 * strict_e.error,
+            "case {case}: fast {fast} vs normative {}",
+            strict_e.error
+        );
+    }
+    assert!(raised > 30, "the margin bit in {raised} of 40 cases");
+    // A pose that does not move is scored with the margin too.
+    let zero = Genome::minimal(10, 3).unwrap();
+    let still = strict
+        .evaluator(&zero)
+        .unwrap()
+        .error(&zero.weights())
+        .unwrap();
+    assert_eq!(still, strict.evaluate_genome(&zero).unwrap().error);
+    assert!(still >= spec.evaluate_genome(&zero).unwrap().error);
+}

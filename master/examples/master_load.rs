@@ -172,6 +172,7 @@ fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> ser
     let spec = v1::TaskSpec {
         name: task.name().into(),
         pose_set: "test".into(),
+        margin: 0.0,
     };
     let hub = Hub::new(
         "load".into(),

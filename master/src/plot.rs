@@ -37,9 +37,11 @@ pub fn read_run(dir: &Path) -> Result<Curve> {
     let log_path = dir.join("generations.jsonl");
     let log = std::fs::read_to_string(&log_path)
         .with_context(|| format!("cannot read {}", log_path.display()))?;
-    let (column, fitted) = match config.fitness_set {
-        PoseSet::Test => ("best_error", ""),
-        PoseSet::Train => ("champion_heldout_error", ", fitted on 2000 poses"),
+    // e on the 937: champion_error for a test-fitted run (its best_error is the
+    // objective, stricter with a margin; older logs lack champion_error).
+    let (columns, fitted): (&[&str], _) = match config.fitness_set {
+        PoseSet::Test => (&["champion_error", "best_error"], ""),
+        PoseSet::Train => (&["champion_heldout_error"], ", fitted on 2000 poses"),
     };
     let mut points = Vec::new();
     for (n, line) in log
@@ -52,7 +54,13 @@ pub fn read_run(dir: &Path) -> Result<Curve> {
         let generation = value["generation"]
             .as_u64()
             .and_then(|g| u32::try_from(g).ok());
-        let error = value[column].as_f64().filter(|e| e.is_finite() && *e > 0.0);
+        let column = columns
+            .iter()
+            .find(|c| value.get(**c).is_some())
+            .unwrap_or(&columns[0]);
+        let error = value[*column]
+            .as_f64()
+            .filter(|e| e.is_finite() && *e > 0.0);
         match (generation, error) {
             (Some(g), Some(e)) => points.push((g, e)),
             _ => bail!(

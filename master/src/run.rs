@@ -68,7 +68,7 @@ fn run_id(config: &RunConfig) -> String {
 
 pub fn run(args: &RunArgs) -> Result<()> {
     let config = effective_config(args)?;
-    let task = ServoTask::new(config.fitness_set);
+    let task = ServoTask::with_margin(config.fitness_set, config.fitness_margin)?;
     let initial = Genome::minimal(task.inputs(), task.outputs())?;
     if !args.listen.ip().is_loopback() && args.token.is_none() {
         bail!(
@@ -105,6 +105,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         let spec = eant_proto::v1::TaskSpec {
             name: "servo".into(),
             pose_set: config.fitness_set.name().into(),
+            margin: config.fitness_margin,
         };
         let options = crate::cluster::ClusterOptions {
             run_id: run_id.clone(),
@@ -154,11 +155,11 @@ pub struct FileReporter {
     generations: std::fs::File,
     progress: bool,
     run_id: String,
-    /// How many poses the fitness sums over.
-    fitness_poses: usize,
+    /// The fitness poses scored as the paper does (no margin): each champion's e.
+    fitted: ServoTask,
     /// The pose set the run is not fitted to: each champion's generalisation.
     heldout: ServoTask,
-    /// The last champion's (fitness-set, held-out) errors.
+    /// The last champion's e on the fitness and the held-out poses.
     last: Option<(f64, f64)>,
 }
 
@@ -186,7 +187,7 @@ impl FileReporter {
             generations,
             progress: std::io::stderr().is_terminal(),
             run_id,
-            fitness_poses: ServoTask::new(fitness_set).starts().len(),
+            fitted: ServoTask::new(fitness_set),
             heldout: ServoTask::new(fitness_set.held_out()),
             last: None,
         })
@@ -201,7 +202,7 @@ impl FileReporter {
             if figure { ", fitness.svg" } else { "" }
         );
         if let Some((error, heldout)) = self.last {
-            let test_poses = self.fitness_poses as f64;
+            let test_poses = self.fitted.starts().len() as f64;
             let heldout_poses = self.heldout.starts().len() as f64;
             text = format!(
                 "champion: e = {error:.2} on the {test_poses} fitness poses ({:.3} a pose), \
@@ -257,13 +258,17 @@ impl Reporter for FileReporter {
         champion: &Individual,
     ) -> Result<(), ReportError> {
         self.clear_progress();
-        let heldout = self
-            .heldout
-            .evaluate_genome(&champion.genome)
-            .map_err(|e| ReportError(format!("the champion on the held-out poses: {e}")))?
-            .error;
-        self.last = Some((champion.error, heldout));
+        let score = |task: &ServoTask, poses: &str| {
+            task.evaluate_genome(&champion.genome)
+                .map(|eval| eval.error)
+                .map_err(|e| ReportError(format!("the champion on the {poses} poses: {e}")))
+        };
+        // With a margin, best_error is the stricter objective; champion_error is e.
+        let error = score(&self.fitted, "fitness")?;
+        let heldout = score(&self.heldout, "held-out")?;
+        self.last = Some((error, heldout));
         let mut line = serde_json::to_value(report).map_err(|e| ReportError(e.to_string()))?;
+        line["champion_error"] = serde_json::json!(error);
         line["champion_heldout_error"] = serde_json::json!(heldout);
         line["wall_seconds"] = serde_json::json!((wall_seconds * 1000.0).round() / 1000.0);
         let path = self.dir.join("generations.jsonl");
@@ -285,6 +290,7 @@ impl Reporter for FileReporter {
             jobs = report.jobs,
             generation_fevals = report.generation_fevals,
             fevals = report.fevals,
+            champion_error = error,
             champion_heldout_error = heldout,
             wall_seconds,
             "generation finished"

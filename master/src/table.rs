@@ -16,6 +16,8 @@ pub struct Row {
     pub run: String,
     pub generation: u32,
     pub fitted: PoseSet,
+    /// The run's scoring margin while fitting, mm (0: the paper's e).
+    pub margin: f64,
     /// The champion's e on the 937 test poses and on the 2000 training poses.
     pub test_error: f64,
     pub train_error: f64,
@@ -50,11 +52,14 @@ impl Row {
                 per_pose(self.test_error, TEST_POSES),
             ),
         };
+        let fitted = match self.margin {
+            0.0 => self.fitted.name().to_string(),
+            m => format!("{}, margin {m} mm", self.fitted.name()),
+        };
         format!(
-            "| {}, generation {} | {} | {:.2} | {:.2} | {:.3} | {fit} / {held} | {:+.0} % | {} / {} | {} | {:.0} s |",
+            "| {}, generation {} | {fitted} | {:.2} | {:.2} | {:.3} | {fit} / {held} | {:+.0} % | {} / {} | {} | {:.0} s |",
             self.run,
             self.generation,
-            self.fitted.name(),
             self.test_error,
             self.train_error,
             (self.test_error / (4.0 * TEST_POSES)).sqrt(),
@@ -114,7 +119,13 @@ pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
                 .as_u64()
                 .with_context(|| format!("{}: no count {key}", at()))
         };
-        let (best, heldout) = (number("best_error")?, number("champion_heldout_error")?);
+        // champion_error is e on the fitted poses (best_error is the objective, which a
+        // margin makes stricter); logs from before it existed have best_error alone.
+        let fitted_error = match value.get("champion_error") {
+            Some(_) => number("champion_error")?,
+            None => number("best_error")?,
+        };
+        let (best, heldout) = (fitted_error, number("champion_heldout_error")?);
         let (test_error, train_error) = match config.fitness_set {
             PoseSet::Test => (best, heldout),
             PoseSet::Train => (heldout, best),
@@ -123,6 +134,7 @@ pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
             run: run.clone(),
             generation: u32::try_from(count("generation")?).with_context(at)?,
             fitted: config.fitness_set,
+            margin: config.fitness_margin,
             test_error,
             train_error,
             neurons: count("best_neurons")?,
@@ -171,6 +183,7 @@ mod tests {
             run: "r".into(),
             generation: 9,
             fitted: PoseSet::Test,
+            margin: 0.0,
             test_error: 191.31,
             train_error: 563.94,
             neurons: 11,
@@ -188,6 +201,18 @@ mod tests {
         assert_eq!(
             row.markdown(),
             "| r, generation 9 | test | 191.31 | 563.94 | 0.226 | 0.204 / 0.282 | +38 % | 11 / 80 | 4,378,212 | 505 s |"
+        );
+        let margined = Row {
+            fitted: PoseSet::Train,
+            margin: 0.03,
+            ..row.clone()
+        };
+        assert!(
+            margined
+                .markdown()
+                .contains("| train, margin 0.03 mm | 191.31 | 563.94 |"),
+            "{}",
+            margined.markdown()
         );
         assert_eq!(thousands(999), "999");
         assert_eq!(thousands(1_000), "1,000");

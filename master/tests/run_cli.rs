@@ -207,22 +207,30 @@ fn champion_error(run: &Path, set: &str) -> f64 {
 
 #[test]
 fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
-    // Fitted on the 2000 training poses, with its own σ₀ for children and a budget of
-    // 8 evaluations a weight (240 for the minimal 30 weights, over max_fevals = 120).
+    // Fitted on the 2000 training poses with a 0.03 mm margin, with its own σ₀ for
+    // children and a budget of 8 evaluations a weight (240 for the minimal 30 weights,
+    // over max_fevals = 120).
     let beyond = format!("{SMALL}child_sigma0 = 0.02\nfevals_per_weight = 8\n").replacen(
         "generations = 3\n",
-        "generations = 3\nfitness_set = \"train\"\n",
+        "generations = 3\nfitness_set = \"train\"\nfitness_margin = 0.03\n",
         1,
     );
     let cluster = run_config("beyond-cluster", &beyond, "2", &[]);
     let in_process = run_config("beyond-in-process", &beyond, "1", &["--in-process"]);
     let lines = generations_without_time(&cluster);
     assert_eq!(lines, generations_without_time(&in_process));
-    // best_error is on the training poses and the held-out error on the paper's 937.
+    // The fitness is on the training poses, with a margin: champion_error is the
+    // champion's e there, best_error its stricter objective; the held-out error is on
+    // the paper's 937.
     let last = lines.last().unwrap();
     let best = last["best_error"].as_f64().unwrap();
+    let error = last["champion_error"].as_f64().unwrap();
     let heldout = last["champion_heldout_error"].as_f64().unwrap();
-    assert_eq!(champion_error(&cluster, "train"), best);
+    assert_eq!(champion_error(&cluster, "train"), error);
+    assert!(
+        best >= error,
+        "the margin never lowers e: {best} vs {error}"
+    );
     assert_eq!(champion_error(&cluster, "test"), heldout);
     // Generation 0: 3 runs of whole iterations of λ = 4 + ⌊3 ln 30⌋ = 14 within 240
     // evaluations, plus each run's start (120 alone would allow 8 iterations, not 17).
@@ -236,6 +244,7 @@ fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
     let config = std::fs::read_to_string(cluster.join("config.toml")).unwrap();
     for key in [
         "fitness_set = \"train\"",
+        "fitness_margin = 0.03",
         "child_sigma0 = 0.02",
         "fevals_per_weight = 8",
     ] {
@@ -251,6 +260,16 @@ fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
     let plain_lines = generations_without_time(&plain);
     assert_eq!(plain_lines[0], lines[0]);
     assert_ne!(plain_lines[1..], lines[1..]);
+    // The margin is used: without it, generation 0 is fitted to another objective.
+    let spec = run_config(
+        "beyond-no-margin",
+        &beyond.replace("fitness_margin = 0.03\n", ""),
+        "1",
+        &["--in-process"],
+    );
+    let spec_first = &generations_without_time(&spec)[0];
+    assert_ne!(spec_first["best_error"], lines[0]["best_error"]);
+    assert_eq!(spec_first["best_error"], spec_first["champion_error"]);
 }
 
 #[test]

@@ -49,7 +49,9 @@ pub fn build_task(spec: &v1::TaskSpec) -> Result<Arc<dyn Task>> {
         other => bail!("the master asks for pose set {other:?}; this worker knows test and train"),
     };
     match spec.name.as_str() {
-        "servo" => Ok(Arc::new(ServoTask::new(set))),
+        "servo" => Ok(Arc::new(
+            ServoTask::with_margin(set, spec.margin).context("the master's task spec")?,
+        )),
         other => bail!("the master asks for task {other:?}; this worker knows servo"),
     }
 }
@@ -320,4 +322,41 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         .ok();
     tracing::info!(worker = worker_id, "deregistered");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(pose_set: &str, margin: f64) -> v1::TaskSpec {
+        v1::TaskSpec {
+            name: "servo".into(),
+            pose_set: pose_set.into(),
+            margin,
+        }
+    }
+
+    #[test]
+    fn the_task_is_built_as_the_master_names_it_or_refused_saying_why() {
+        let spec_task = build_task(&spec("test", 0.0)).unwrap();
+        assert_eq!(
+            spec_task.fingerprint(),
+            ServoTask::new(PoseSet::Test).fingerprint()
+        );
+        let strict = build_task(&spec("train", 0.03)).unwrap();
+        assert_eq!(
+            strict.fingerprint(),
+            ServoTask::with_margin(PoseSet::Train, 0.03)
+                .unwrap()
+                .fingerprint()
+        );
+        let said = |s: v1::TaskSpec| format!("{:#}", build_task(&s).err().unwrap());
+        assert!(said(spec("test", 0.7)).contains("scoring margin"));
+        assert!(said(spec("validation", 0.0)).contains("\"validation\""));
+        let other = v1::TaskSpec {
+            name: "pole".into(),
+            ..spec("test", 0.0)
+        };
+        assert!(said(other).contains("\"pole\""));
+    }
 }

@@ -27,10 +27,14 @@ pub(super) struct FastTables {
     r_z: [Vec<f64>; 3],
     /// Each pose's error without a move, from the normative path.
     start_errors: Vec<f64>,
+    /// The half chip sizes a marker must be within to count as seen (the scoring margin
+    /// taken off).
+    half_w: f64,
+    half_h: f64,
 }
 
 impl FastTables {
-    pub(super) fn new(starts: &[StartPose], y_star: &[[f64; 2]; 4]) -> Self {
+    pub(super) fn new(starts: &[StartPose], y_star: &[[f64; 2]; 4], margin: f64) -> Self {
         let n = starts.len();
         let mut inputs = vec![0.0; super::INPUTS * n];
         for (i, s) in starts.iter().enumerate() {
@@ -51,8 +55,10 @@ impl FastTables {
             r_z: std::array::from_fn(|k| starts.iter().map(|s| s.pose.r[2][k]).collect()),
             start_errors: starts
                 .iter()
-                .map(|s| sim::pose_error(&s.pose.c, &s.pose.r, y_star).error)
+                .map(|s| sim::pose_error_within(&s.pose.c, &s.pose.r, y_star, margin).error)
                 .collect(),
+            half_w: HALF_W - margin,
+            half_h: HALF_H - margin,
         }
     }
 }
@@ -162,6 +168,7 @@ fn score_poses_portable(
     // does; with the precomputed start errors below, a zero move reproduces the
     // normative error exactly.
     errors.fill(0.0);
+    let (half_w, half_h) = (tables.half_w, tables.half_h);
     for (x_c, y_star) in tables.x_c.iter().zip(y_star) {
         let [xs, ys, zs] = [&x_c[0][..n], &x_c[1][..n], &x_c[2][..n]];
         for i in 0..n {
@@ -169,7 +176,7 @@ fn score_poses_portable(
             // One division per marker instead of the spec's two: within 1e-15 relative.
             let inverse_z = 1.0 / z;
             let (u, v) = ((F * x) * inverse_z, (F * y) * inverse_z);
-            let visible = (z > 0.0) & (u.abs() <= HALF_W) & (v.abs() <= HALF_H);
+            let visible = (z > 0.0) & (u.abs() <= half_w) & (v.abs() <= half_h);
             let (du, dv) = (y_star[0] - u, y_star[1] - v);
             errors[i] += select(visible, du * du + dv * dv, P_INV);
         }

@@ -38,6 +38,14 @@ pub const P_TOUCH: f64 = 100.0;
 pub const OUTPUT_SCALE: f64 = 100.0;
 pub const INPUTS: usize = 10;
 pub const OUTPUTS: usize = 3;
+/// The largest scoring margin a task accepts, mm: half the chip's height would leave no
+/// chip to see markers on.
+pub const MAX_MARGIN: f64 = 0.5;
+
+/// A scoring margin outside [0, MAX_MARGIN).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("the scoring margin must be in [0, {MAX_MARGIN}) mm, not {0}")]
+pub struct MarginError(pub f64);
 
 /// Which pose set a task uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -101,11 +109,29 @@ pub struct ServoTask {
     y_star: [[f64; 2]; 4],
     starts: Vec<StartPose>,
     fast: fast::FastTables,
+    /// Markers within this many mm of the chip's edge are scored as lost; 0: the spec.
+    margin: f64,
     fingerprint: String,
 }
 
 impl ServoTask {
+    /// The spec's task on `set`.
     pub fn new(set: PoseSet) -> Self {
+        Self::build(set, 0.0)
+    }
+
+    /// The task on `set` with markers scored as lost once within `margin` mm of the
+    /// chip's edge: a stricter objective to fit to, so that moves keep the markers off
+    /// the border for start poses the fitting never saw (EXPERIMENTS.md). Its errors are
+    /// not the paper's e; `new` scores those.
+    pub fn with_margin(set: PoseSet, margin: f64) -> Result<Self, MarginError> {
+        if !(0.0..MAX_MARGIN).contains(&margin) {
+            return Err(MarginError(margin));
+        }
+        Ok(Self::build(set, margin))
+    }
+
+    fn build(set: PoseSet, margin: f64) -> Self {
         let poses = match set {
             PoseSet::Test => pose::test_set(),
             PoseSet::Train => pose::train_set(),
@@ -123,14 +149,20 @@ impl ServoTask {
                 StartPose { pose, observation }
             })
             .collect();
-        let fingerprint = fingerprint(set, &starts);
+        let fingerprint = fingerprint(set, margin, &starts);
         ServoTask {
             set,
             y_star,
-            fast: fast::FastTables::new(&starts, &y_star),
+            fast: fast::FastTables::new(&starts, &y_star, margin),
             starts,
+            margin,
             fingerprint,
         }
+    }
+
+    /// The scoring margin, mm (0 for the spec's task).
+    pub fn margin(&self) -> f64 {
+        self.margin
     }
 
     pub fn set(&self) -> PoseSet {
@@ -146,7 +178,7 @@ impl ServoTask {
     }
 
     /// The normative path: each pose's move from `controller` (in mm, camera frame),
-    /// executed and scored exactly as the spec writes it.
+    /// executed and scored exactly as the spec writes it (with this task's margin).
     pub fn evaluate_normative(
         &self,
         mut controller: impl FnMut(&Observation) -> [f64; 3],
@@ -160,7 +192,7 @@ impl ServoTask {
         for start in &self.starts {
             let m = controller(&start.observation);
             let c_after = sim::execute_move(&start.pose.c, &start.pose.r, &m);
-            let e = sim::pose_error(&c_after, &start.pose.r, &self.y_star);
+            let e = sim::pose_error_within(&c_after, &start.pose.r, &self.y_star, self.margin);
             eval.error += e.error;
             eval.per_pose.push(e.error);
             eval.lost_marker_poses += (e.lost_markers > 0) as usize;
@@ -196,9 +228,13 @@ impl ServoTask {
     }
 }
 
-fn fingerprint(set: PoseSet, starts: &[StartPose]) -> String {
+fn fingerprint(set: PoseSet, margin: f64, starts: &[StartPose]) -> String {
     let mut h = Fingerprint::default();
     h.str("eant servo vs_spec v1").str(set.name());
+    // Only a margin is hashed, so the spec's task keeps its fingerprint.
+    if margin != 0.0 {
+        h.str("margin").f64(margin);
+    }
     for v in [
         F,
         HALF_W,

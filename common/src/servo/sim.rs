@@ -94,10 +94,23 @@ pub struct PoseError {
 /// e_i: squared marker deviations (P_INV for an invisible marker), plus P_TOUCH when the
 /// projection centre comes closer than D_TOUCH to the object plane.
 pub fn pose_error(c_after: &Vec3, r: &Mat3, y_star: &[[f64; 2]; 4]) -> PoseError {
+    pose_error_within(c_after, r, y_star, 0.0)
+}
+
+/// e_i with a marker scored as lost once it is within `margin` mm of the chip's edge
+/// (a stricter objective for fitting; `margin` = 0 is the spec's e_i, bit for bit).
+pub fn pose_error_within(
+    c_after: &Vec3,
+    r: &Mat3,
+    y_star: &[[f64; 2]; 4],
+    margin: f64,
+) -> PoseError {
     let img = image(c_after, r);
+    let (half_w, half_h) = (HALF_W - margin, HALF_H - margin);
     let mut error = 0.0;
     let mut lost_markers = 0;
-    for ((&visible, uv), ys) in img.visible.iter().zip(&img.uv).zip(y_star) {
+    for ((uv, &depth), ys) in img.uv.iter().zip(&img.depth).zip(y_star) {
+        let visible = depth > 0.0 && uv[0].abs() <= half_w && uv[1].abs() <= half_h;
         let dev = if visible {
             let du = ys[0] - uv[0];
             let dv = ys[1] - uv[1];
