@@ -2,7 +2,7 @@
 //! genome from its own weights with each σ₀ and budget of a grid, 3 runs each, and
 //! print the best error found (and the lost-marker poses and median per-pose error of
 //! both sets, fitted first) on the 937 fitness poses and the 2000 held-out poses
-//! (`FIT=train` swaps the two sets).
+//! (`FIT=train` swaps the two sets; `MARGIN=m` fits with a scoring margin of m mm).
 //! `cargo run --release -p eant-common --example refine_probe -- GENOME.json [SIGMA0,…] [FEVALS,…]`
 //! (defaults: σ₀ 0.01,0.03,0.1 and 10000,30000). One JSON line per setting.
 
@@ -40,12 +40,17 @@ fn main() {
         Ok("train") => (PoseSet::Train, PoseSet::Test),
         _ => (PoseSet::Test, PoseSet::Train),
     };
-    let task = ServoTask::new(fit);
+    // MARGIN=m fits to the objective with a scoring margin of m mm; every reported
+    // error but "best" (the objective) is the paper's e.
+    let margin: f64 = std::env::var("MARGIN").map_or(0.0, |m| m.parse().expect("MARGIN in mm"));
+    let task = ServoTask::with_margin(fit, margin).expect("a margin in [0, 0.5)");
+    let spec_task = ServoTask::new(fit);
     let heldout = ServoTask::new(held);
-    let start = task.evaluate_genome(&genome).expect("evaluable").error;
+    let start = spec_task.evaluate_genome(&genome).expect("evaluable").error;
     println!(
-        "{{\"genome\":\"{path}\",\"weights\":{},\"start_error\":{start}}}",
-        genome.weights().len()
+        "{{\"genome\":\"{path}\",\"weights\":{},\"fitted_set\":\"{}\",\"margin\":{margin},\"start_error\":{start}}}",
+        genome.weights().len(),
+        fit.name()
     );
     for &budget in &budgets {
         for &sigma0 in &sigmas {
@@ -74,7 +79,7 @@ fn main() {
                 .expect("3 runs");
             let mut refined = genome.clone();
             refined.set_weights(&best.weights).expect("same shape");
-            let fitted = task.evaluate_genome(&refined).expect("evaluable");
+            let fitted = spec_task.evaluate_genome(&refined).expect("evaluable");
             let held = heldout.evaluate_genome(&refined).expect("evaluable");
             let errors: Vec<String> = results.iter().map(|r| format!("{:.2}", r.error)).collect();
             println!(
