@@ -55,6 +55,15 @@ fn the_beyond_preset_changes_only_the_childrens_step_size() {
     assert_eq!(beyond, expected);
 }
 
+#[test]
+fn the_robust_preset_is_the_beyond_one_fitted_to_the_training_poses_with_a_margin() {
+    let robust = preset("beyond-robust.toml");
+    let mut expected = preset("beyond-cmaes.toml");
+    expected.fitness_set = eant_common::servo::PoseSet::Train;
+    expected.fitness_margin = 0.03;
+    assert_eq!(robust, expected);
+}
+
 /// The champions in `experiments/results` still score what `scores.json` (and
 /// EXPERIMENTS.md) says, on both pose sets: a change to the simulator or the network
 /// that moves a published number fails here.
