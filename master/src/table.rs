@@ -63,7 +63,8 @@ impl Row {
             self.test_error,
             self.train_error,
             (self.test_error / (4.0 * TEST_POSES)).sqrt(),
-            100.0 * self.gap(),
+            // Rounded first, and + 0.0 turns a −0 into 0: no "−0 %".
+            (100.0 * self.gap()).round() + 0.0,
             self.neurons,
             self.weights,
             thousands(self.fevals),
@@ -214,6 +215,12 @@ mod tests {
             "{}",
             margined.markdown()
         );
+        let even = Row {
+            test_error: 93.7,
+            train_error: 199.9,
+            ..row.clone()
+        };
+        assert!(even.markdown().contains("| +0 % |"), "{}", even.markdown());
         assert_eq!(thousands(999), "999");
         assert_eq!(thousands(1_000), "1,000");
     }
