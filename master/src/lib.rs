@@ -6,6 +6,7 @@ pub mod cluster;
 pub mod coordinator;
 pub mod plot;
 pub mod run;
+pub mod rundir;
 pub mod scheduler;
 pub mod status;
 pub mod table;

@@ -8,10 +8,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
-use eant_common::config::{RunConfig, Strategy};
+use anyhow::{Result, bail};
+use eant_common::config::Strategy;
 use eant_common::servo::{PoseSet, ServoTask, baseline};
 use plotters::prelude::*;
+
+use crate::rundir::RunLog;
 
 /// One run's curve: (generation, best error) in generation order.
 #[derive(Clone, Debug)]
@@ -29,56 +31,32 @@ fn strategy_label(strategy: Strategy) -> &'static str {
 
 /// A run directory's curve, labelled by its strategy and the directory's name.
 pub fn read_run(dir: &Path) -> Result<Curve> {
-    let config_path = dir.join("config.toml");
-    let config_text = std::fs::read_to_string(&config_path)
-        .with_context(|| format!("{} is not a run directory", dir.display()))?;
-    let config =
-        RunConfig::from_toml(&config_text).with_context(|| format!("{}", config_path.display()))?;
-    let log_path = dir.join("generations.jsonl");
-    let log = std::fs::read_to_string(&log_path)
-        .with_context(|| format!("cannot read {}", log_path.display()))?;
-    // e on the 937: champion_error for a test-fitted run (its best_error is the
-    // objective, stricter with a margin; older logs lack champion_error).
-    let (columns, fitted): (&[&str], _) = match config.fitness_set {
-        PoseSet::Test => (&["champion_error", "best_error"], ""),
-        PoseSet::Train => (&["champion_heldout_error"], ", fitted on 2000 poses"),
+    let run = RunLog::read(dir)?;
+    let fitted = match run.config.fitness_set {
+        PoseSet::Test => "",
+        PoseSet::Train => ", fitted on 2000 poses",
     };
     let mut points = Vec::new();
-    for (n, line) in log
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-    {
-        let value: serde_json::Value = serde_json::from_str(line)
-            .with_context(|| format!("{} line {}", log_path.display(), n + 1))?;
+    for (n, value) in &run.lines {
         let generation = value["generation"]
             .as_u64()
             .and_then(|g| u32::try_from(g).ok());
-        let column = columns
-            .iter()
-            .find(|c| value.get(**c).is_some())
-            .unwrap_or(&columns[0]);
-        let error = value[*column]
-            .as_f64()
-            .filter(|e| e.is_finite() && *e > 0.0);
+        let (column, _) = run.error_keys(value);
+        let error = value[column].as_f64().filter(|e| e.is_finite() && *e > 0.0);
         match (generation, error) {
             (Some(g), Some(e)) => points.push((g, e)),
             _ => bail!(
-                "{} line {}: needs a generation and a positive, finite {column}",
-                log_path.display(),
-                n + 1
+                "{}: needs a generation and a positive, finite {column}",
+                run.at(*n)
             ),
         }
     }
     if points.is_empty() {
-        bail!("{} has no finished generation", log_path.display());
+        bail!("{} has no finished generation", run.log_path.display());
     }
-    let name = dir.file_name().map_or_else(
-        || dir.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    );
+    let name = &run.name;
     Ok(Curve {
-        label: format!("{} ({name}{fitted})", strategy_label(config.strategy)),
+        label: format!("{} ({name}{fitted})", strategy_label(run.config.strategy)),
         points,
     })
 }

@@ -6,8 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::rundir::RunLog;
 use anyhow::{Context, Result, bail};
-use eant_common::config::RunConfig;
 use eant_common::servo::PoseSet;
 
 /// One generation of one run, as its generations.jsonl line says.
@@ -89,26 +89,10 @@ fn thousands(n: u64) -> String {
 
 /// The rows of `dir` at `generations` (each must be in its log), or at its last one.
 pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
-    let config_path = dir.join("config.toml");
-    let config_text = std::fs::read_to_string(&config_path)
-        .with_context(|| format!("{} is not a run directory", dir.display()))?;
-    let config =
-        RunConfig::from_toml(&config_text).with_context(|| format!("{}", config_path.display()))?;
-    let log_path = dir.join("generations.jsonl");
-    let log = std::fs::read_to_string(&log_path)
-        .with_context(|| format!("cannot read {}", log_path.display()))?;
-    let run = dir.file_name().map_or_else(
-        || dir.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    );
+    let run = RunLog::read(dir)?;
     let mut rows = Vec::new();
-    for (n, line) in log
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-    {
-        let at = || format!("{} line {}", log_path.display(), n + 1);
-        let value: serde_json::Value = serde_json::from_str(line).with_context(at)?;
+    for (n, value) in &run.lines {
+        let at = || run.at(*n);
         let number = |key: &str| {
             value[key]
                 .as_f64()
@@ -120,24 +104,14 @@ pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
                 .as_u64()
                 .with_context(|| format!("{}: no count {key}", at()))
         };
-        // champion_error is e on the fitted poses (best_error is the objective, which a
-        // margin makes stricter); logs from before it existed have best_error alone.
-        let fitted_error = match value.get("champion_error") {
-            Some(_) => number("champion_error")?,
-            None => number("best_error")?,
-        };
-        let (best, heldout) = (fitted_error, number("champion_heldout_error")?);
-        let (test_error, train_error) = match config.fitness_set {
-            PoseSet::Test => (best, heldout),
-            PoseSet::Train => (heldout, best),
-        };
+        let (test_key, train_key) = run.error_keys(value);
         rows.push(Row {
-            run: run.clone(),
+            run: run.name.clone(),
             generation: u32::try_from(count("generation")?).with_context(at)?,
-            fitted: config.fitness_set,
-            margin: config.fitness_margin,
-            test_error,
-            train_error,
+            fitted: run.config.fitness_set,
+            margin: run.config.fitness_margin,
+            test_error: number(test_key)?,
+            train_error: number(train_key)?,
             neurons: count("best_neurons")?,
             weights: count("best_weights")?,
             fevals: count("fevals")?,
@@ -147,7 +121,7 @@ pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
     if generations.is_empty() {
         return match rows.pop() {
             Some(last) => Ok(vec![last]),
-            None => bail!("{} has no finished generation", log_path.display()),
+            None => bail!("{} has no finished generation", run.log_path.display()),
         };
     }
     generations
@@ -156,7 +130,7 @@ pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
             rows.iter()
                 .find(|r| r.generation == g)
                 .cloned()
-                .with_context(|| format!("{} has no generation {g}", log_path.display()))
+                .with_context(|| format!("{} has no generation {g}", run.log_path.display()))
         })
         .collect()
 }

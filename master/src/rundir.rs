@@ -1,0 +1,71 @@
+//! A finished or running run directory as the offline tools (`plot`, `table`) read it:
+//! its effective settings, its name, and each line of `generations.jsonl`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use eant_common::config::RunConfig;
+use eant_common::servo::PoseSet;
+
+pub struct RunLog {
+    /// The directory's name, for legends and table rows.
+    pub name: String,
+    pub config: RunConfig,
+    pub log_path: PathBuf,
+    /// (line number from 1, the parsed line), blank lines skipped.
+    pub lines: Vec<(usize, serde_json::Value)>,
+}
+
+impl RunLog {
+    pub fn read(dir: &Path) -> Result<Self> {
+        let config_path = dir.join("config.toml");
+        let config_text = std::fs::read_to_string(&config_path)
+            .with_context(|| format!("{} is not a run directory", dir.display()))?;
+        let config = RunConfig::from_toml(&config_text)
+            .with_context(|| format!("{}", config_path.display()))?;
+        let log_path = dir.join("generations.jsonl");
+        let log = std::fs::read_to_string(&log_path)
+            .with_context(|| format!("cannot read {}", log_path.display()))?;
+        let mut lines = Vec::new();
+        for (n, line) in log
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+        {
+            let value = serde_json::from_str(line)
+                .with_context(|| format!("{} line {}", log_path.display(), n + 1))?;
+            lines.push((n + 1, value));
+        }
+        let name = dir.file_name().map_or_else(
+            || dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        Ok(RunLog {
+            name,
+            config,
+            log_path,
+            lines,
+        })
+    }
+
+    /// "PATH line N", for errors about one line.
+    pub fn at(&self, line: usize) -> String {
+        format!("{} line {line}", self.log_path.display())
+    }
+
+    /// The keys of a line that hold the champion's e on the 937 test poses and on the
+    /// 2000 training poses. e on the fitted set is champion_error (best_error is the
+    /// objective, which a margin makes stricter); logs from before champion_error
+    /// existed have best_error alone.
+    pub fn error_keys(&self, line: &serde_json::Value) -> (&'static str, &'static str) {
+        let fitted = if line.get("champion_error").is_some() {
+            "champion_error"
+        } else {
+            "best_error"
+        };
+        match self.config.fitness_set {
+            PoseSet::Test => (fitted, "champion_heldout_error"),
+            PoseSet::Train => ("champion_heldout_error", fitted),
+        }
+    }
+}
