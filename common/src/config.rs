@@ -283,6 +283,46 @@ impl RunConfig {
         Ok(config)
     }
 
+    /// The keys (dotted, e.g. `cmaes.max_fevals`) whose values differ between two
+    /// configurations, each with both values; empty when they are the same.
+    pub fn differences(&self, other: &RunConfig) -> Vec<(String, String, String)> {
+        fn walk(
+            prefix: &str,
+            a: &serde_json::Value,
+            b: &serde_json::Value,
+            out: &mut Vec<(String, String, String)>,
+        ) {
+            use serde_json::Value::Object;
+            match (a, b) {
+                (Object(a), Object(b)) => {
+                    let keys: std::collections::BTreeSet<&String> =
+                        a.keys().chain(b.keys()).collect();
+                    let null = serde_json::Value::Null;
+                    for key in keys {
+                        let path = if prefix.is_empty() {
+                            key.clone()
+                        } else {
+                            format!("{prefix}.{key}")
+                        };
+                        walk(
+                            &path,
+                            a.get(key).unwrap_or(&null),
+                            b.get(key).unwrap_or(&null),
+                            out,
+                        );
+                    }
+                }
+                _ if a != b => out.push((prefix.to_string(), a.to_string(), b.to_string())),
+                _ => {}
+            }
+        }
+        let as_value =
+            |c: &RunConfig| serde_json::to_value(c).expect("a RunConfig always serialises");
+        let mut out = Vec::new();
+        walk("", &as_value(self), &as_value(other), &mut out);
+        out
+    }
+
     /// The effective settings as TOML, every key written out.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a RunConfig always serialises")
@@ -495,5 +535,22 @@ mod tests {
         );
         let none_on = refused("[mutation]\nadd_subnetwork = false\nadd_forward_jumper = false\n");
         assert!(none_on.contains("mutation"), "{none_on}");
+    }
+
+    #[test]
+    fn differences_name_every_differing_key_with_both_values() {
+        let base = RunConfig::default();
+        assert!(base.differences(&base.clone()).is_empty());
+        let other =
+            RunConfig::from_toml("seed = 9\ntarget_error = 50.0\n[cmaes]\nmax_fevals = 123\n")
+                .unwrap();
+        let keys: Vec<String> = base.differences(&other).into_iter().map(|d| d.0).collect();
+        assert_eq!(keys, ["cmaes.max_fevals", "seed", "target_error"]);
+        let seed = base
+            .differences(&other)
+            .into_iter()
+            .find(|d| d.0 == "seed")
+            .unwrap();
+        assert_eq!((seed.1.as_str(), seed.2.as_str()), ("1", "9"));
     }
 }

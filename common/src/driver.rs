@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use crate::config::RunConfig;
 use crate::exploit::{ExploitError, RunResult};
-use crate::explore::{Exploration, ExploreError, GenerationReport};
+use crate::explore::{Exploration, ExploreError, GenerationReport, Snapshot};
 use crate::genome::Genome;
 use crate::select::Individual;
 use crate::task::Task;
@@ -33,6 +33,10 @@ pub trait Reporter {
         wall_seconds: f64,
         champion: &Individual,
     ) -> Result<(), ReportError>;
+    /// After each `generation`: the state a resumed run would start from.
+    fn checkpoint(&mut self, _snapshot: &Snapshot) -> Result<(), ReportError> {
+        Ok(())
+    }
 }
 
 /// A reporter that keeps everything in memory, for tests.
@@ -107,8 +111,18 @@ pub fn run_in_process(
     threads: usize,
     reporter: &mut dyn Reporter,
 ) -> Result<RunSummary, DriverError> {
+    let exploration = Exploration::new(config, initial)?;
+    continue_in_process(task, exploration, threads, reporter)
+}
+
+/// Runs `exploration` (new, or resumed from a snapshot) until the configuration's stop.
+pub fn continue_in_process(
+    task: &dyn Task,
+    mut exploration: Exploration,
+    threads: usize,
+    reporter: &mut dyn Reporter,
+) -> Result<RunSummary, DriverError> {
     let started = Instant::now();
-    let mut exploration = Exploration::new(config, initial)?;
     reporter.start(exploration.config())?;
     let runs = exploration.config().runs_per_individual;
     while !exploration.is_finished() {
@@ -163,6 +177,7 @@ pub fn run_in_process(
             .champion()
             .expect("a finished generation has a population");
         reporter.generation(&report, started.elapsed().as_secs_f64(), champion)?;
+        reporter.checkpoint(&exploration.snapshot()?)?;
     }
     Ok(RunSummary::of(&exploration))
 }

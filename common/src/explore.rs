@@ -45,6 +45,23 @@ pub enum ExploreError {
         #[source]
         source: GenomeError,
     },
+    #[error("the saved state cannot be resumed: {0}")]
+    BadSnapshot(String),
+}
+
+/// The exploration's whole state between two generations: with the run's configuration
+/// and its initial structure, it fixes every later step bit for bit, because every random
+/// stream derives from the seed, the generation and the individual ids.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Snapshot {
+    /// The next generation to run.
+    pub generation: u32,
+    /// Best first.
+    pub population: Vec<Individual>,
+    /// The id the next new individual gets.
+    pub next_id: u64,
+    /// Evaluations spent by the finished generations.
+    pub fevals: u64,
 }
 
 /// What one generation did, for logs and `generations.jsonl`.
@@ -96,6 +113,49 @@ impl Exploration {
             open: None,
             fevals: 0,
             finished: false,
+        })
+    }
+
+    /// Continues a run from a snapshot taken between generations, after checking that
+    /// the snapshot is one this configuration and initial structure could have produced
+    /// (ranked population within its limits, ids below the next id, finite errors, shapes).
+    pub fn resume(
+        config: RunConfig,
+        initial: Genome,
+        snapshot: Snapshot,
+    ) -> Result<Self, ExploreError> {
+        config.validate()?;
+        check_snapshot(&config, &initial, &snapshot).map_err(ExploreError::BadSnapshot)?;
+        let finished = snapshot.generation >= config.generations
+            || snapshot
+                .population
+                .first()
+                .is_some_and(|best| config.target_error.is_some_and(|t| best.error <= t));
+        Ok(Exploration {
+            config,
+            initial,
+            generation: snapshot.generation,
+            population: snapshot.population,
+            next_id: snapshot.next_id,
+            open: None,
+            fevals: snapshot.fevals,
+            finished,
+        })
+    }
+
+    /// The state to resume from; none while a generation is open (its jobs' results
+    /// would be lost: a resumed run redoes the generation instead).
+    pub fn snapshot(&self) -> Result<Snapshot, ExploreError> {
+        if self.open.is_some() {
+            return Err(ExploreError::GenerationOpen {
+                generation: self.generation,
+            });
+        }
+        Ok(Snapshot {
+            generation: self.generation,
+            population: self.population.clone(),
+            next_id: self.next_id,
+            fevals: self.fevals,
         })
     }
 
@@ -343,6 +403,67 @@ impl Exploration {
     }
 }
 
+/// Why `snapshot` is not a state this run could be in, if it is not.
+fn check_snapshot(config: &RunConfig, initial: &Genome, snapshot: &Snapshot) -> Result<(), String> {
+    let population = &snapshot.population;
+    if (snapshot.generation == 0) != population.is_empty() {
+        return Err(format!(
+            "generation {} with {} individuals: only generation 0 starts without a population",
+            snapshot.generation,
+            population.len()
+        ));
+    }
+    if population.len() > config.max_population {
+        return Err(format!(
+            "{} individuals, more than max_population = {}",
+            population.len(),
+            config.max_population
+        ));
+    }
+    let mut ids = std::collections::BTreeSet::new();
+    for (rank, member) in population.iter().enumerate() {
+        let who = format!("individual {} (rank {rank})", member.id);
+        if !(member.error.is_finite() && member.error >= 0.0) {
+            return Err(format!(
+                "{who}: error {} is not a finite e ≥ 0",
+                member.error
+            ));
+        }
+        if member.id >= snapshot.next_id {
+            return Err(format!(
+                "{who}: id not below next_id = {}",
+                snapshot.next_id
+            ));
+        }
+        if !ids.insert(member.id) {
+            return Err(format!("{who}: id appears twice"));
+        }
+        if member.generation >= snapshot.generation {
+            return Err(format!(
+                "{who}: made in generation {}, not before generation {}",
+                member.generation, snapshot.generation
+            ));
+        }
+        if (member.genome.inputs(), member.genome.outputs())
+            != (initial.inputs(), initial.outputs())
+        {
+            return Err(format!(
+                "{who}: {} inputs and {} outputs; the run's networks have {} and {}",
+                member.genome.inputs(),
+                member.genome.outputs(),
+                initial.inputs(),
+                initial.outputs()
+            ));
+        }
+        if let Some(previous) = rank.checked_sub(1).map(|r| &population[r])
+            && (previous.error, previous.id) > (member.error, member.id)
+        {
+            return Err(format!("{who}: ranked after a worse individual"));
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -515,6 +636,113 @@ mod tests {
             before.iter().all(|id| after.contains(id)),
             "{before:?} → {after:?}"
         );
+    }
+
+    /// Runs `exploration` to its end; the reports and the champion.
+    fn run_to_end(
+        task: &QuadraticTask,
+        mut exploration: Exploration,
+    ) -> (Vec<GenerationReport>, Individual) {
+        let mut reports = Vec::new();
+        while !exploration.is_finished() {
+            for job in exploration.jobs_for_generation().unwrap() {
+                exploration
+                    .accept(job.individual, job.run_all(task, 1).unwrap())
+                    .unwrap();
+            }
+            reports.push(exploration.finish_generation().unwrap());
+        }
+        (reports, exploration.champion().unwrap().clone())
+    }
+
+    #[test]
+    fn a_resumed_run_is_the_uninterrupted_one() {
+        let (task, exploration) = start(config());
+        let (reports, champion) = run_to_end(&task, exploration);
+        for stop_after in 0..4 {
+            let (task, mut exploration) = start(config());
+            let mut before = Vec::new();
+            for _ in 0..stop_after {
+                for job in exploration.jobs_for_generation().unwrap() {
+                    exploration
+                        .accept(job.individual, job.run_all(&task, 1).unwrap())
+                        .unwrap();
+                }
+                before.push(exploration.finish_generation().unwrap());
+            }
+            let snapshot = exploration.snapshot().unwrap();
+            let resumed =
+                Exploration::resume(config(), exploration.initial.clone(), snapshot).unwrap();
+            let (after, resumed_champion) = run_to_end(&task, resumed);
+            before.extend(after);
+            assert_eq!(before, reports, "stopped after {stop_after} generations");
+            assert_eq!(resumed_champion, champion);
+        }
+        // A generation in flight has no snapshot.
+        let (_, mut exploration) = start(config());
+        exploration.jobs_for_generation().unwrap();
+        assert!(matches!(
+            exploration.snapshot(),
+            Err(ExploreError::GenerationOpen { generation: 0 })
+        ));
+    }
+
+    #[test]
+    fn a_snapshot_the_run_could_not_be_in_is_refused() {
+        let (task, mut exploration) = start(config());
+        for _ in 0..2 {
+            for job in exploration.jobs_for_generation().unwrap() {
+                exploration
+                    .accept(job.individual, job.run_all(&task, 1).unwrap())
+                    .unwrap();
+            }
+            exploration.finish_generation().unwrap();
+        }
+        let good = exploration.snapshot().unwrap();
+        assert!(good.population.len() >= 2, "{}", good.population.len());
+        let initial = exploration.initial.clone();
+        let refused = |edit: &dyn Fn(&mut Snapshot), says: &str| {
+            let mut bad = good.clone();
+            edit(&mut bad);
+            let err = Exploration::resume(config(), initial.clone(), bad)
+                .expect_err("refused")
+                .to_string();
+            assert!(err.contains(says), "{err}");
+        };
+        refused(&|s| s.population[0].error = f64::NAN, "is not a finite e");
+        refused(&|s| s.next_id = 1, "not below next_id");
+        refused(
+            &|s| s.population[1].id = s.population[0].id,
+            "appears twice",
+        );
+        refused(&|s| s.population.swap(0, 1), "ranked after a worse");
+        refused(&|s| s.population.clear(), "only generation 0 starts");
+        refused(
+            &|s| s.population[0].generation = 7,
+            "not before generation 2",
+        );
+        refused(
+            &|s| s.population[0].genome = Genome::minimal(2, 2).unwrap(),
+            "2 inputs and 2 outputs",
+        );
+        refused(
+            &|s| {
+                let extra = s.population[0].clone();
+                s.population.extend(std::iter::repeat_n(extra, 6));
+            },
+            "more than max_population = 6",
+        );
+        // A finished run resumes as finished.
+        let done = Exploration::resume(
+            RunConfig {
+                generations: 2,
+                ..config()
+            },
+            initial,
+            good,
+        )
+        .unwrap();
+        assert!(done.is_finished());
     }
 
     #[test]

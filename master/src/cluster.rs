@@ -7,10 +7,8 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use eant_common::config::RunConfig;
 use eant_common::driver::{Reporter, RunSummary};
 use eant_common::explore::Exploration;
-use eant_common::genome::Genome;
 use eant_common::task::Task;
 use eant_proto::auth::RequireToken;
 use eant_proto::tls::ServerTls;
@@ -90,13 +88,11 @@ async fn stop_signal() {
 pub async fn run(
     task: Arc<dyn Task>,
     spec: v1::TaskSpec,
-    config: RunConfig,
+    mut exploration: Exploration,
     options: ClusterOptions,
     reporter: &mut dyn Reporter,
 ) -> Result<RunSummary> {
     let started = Instant::now();
-    let initial = Genome::minimal(task.inputs(), task.outputs())?;
-    let mut exploration = Exploration::new(config.clone(), initial)?;
     let hub = Hub::new(
         options.run_id.clone(),
         Arc::clone(&task),
@@ -222,6 +218,7 @@ pub async fn run(
             .champion()
             .expect("a finished generation has a population");
         reporter.generation(&report, started.elapsed().as_secs_f64(), champion)?;
+        reporter.checkpoint(&exploration.snapshot()?)?;
     }
     hub.finish();
     for name in ["", "eant.v1.Coordinator"] {

@@ -2,6 +2,7 @@
 //! on the cluster (`cluster`) or in process (`run`), and the command-line tools. The
 //! `eant-master` binary is a thin front; benchmarks and embedders use these directly.
 
+pub mod checkpoint;
 pub mod cluster;
 pub mod coordinator;
 pub mod plot;

@@ -87,6 +87,10 @@ enum Command {
         /// Replace the results of an earlier run in --out.
         #[arg(long)]
         overwrite: bool,
+        /// Continue the run in this directory from its checkpoint.json, bit-identically;
+        /// its outputs stay there. Settings given with it must match the checkpoint's.
+        #[arg(long, conflicts_with_all = ["overwrite", "out"])]
+        resume: Option<PathBuf>,
         /// Threads for the optimisations (default: every core).
         #[arg(long)]
         threads: Option<usize>,
@@ -225,6 +229,7 @@ fn run(cli: Cli) -> Result<()> {
             strategy,
             out,
             overwrite,
+            resume,
             threads,
             workers,
             listen,
@@ -255,6 +260,7 @@ fn run(cli: Cli) -> Result<()> {
                 strategy: strategy.map(Into::into),
                 out,
                 overwrite,
+                resume,
                 threads,
                 listen,
                 workers,

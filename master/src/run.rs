@@ -1,18 +1,21 @@
-//! `eant-master run`: an EANT run on the servo task, in process for now, with its outputs
-//! in `--out`: `config.toml` (the effective settings), `generations.jsonl` (one line per
-//! generation) and `champion.json` (the best genome, loadable by `eant-master eval`).
+//! `eant-master run`: an EANT run on the servo task, on the cluster or in process, with
+//! its outputs in `--out`: `config.toml` (the effective settings), `generations.jsonl`
+//! (one line per generation), `champion.json` (the best genome, loadable by `eant-master
+//! eval`) and `checkpoint.json` (what `--resume` continues from).
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use eant_common::config::{RunConfig, Strategy};
-use eant_common::driver::{ReportError, Reporter, run_in_process};
-use eant_common::explore::GenerationReport;
+use eant_common::driver::{ReportError, Reporter, continue_in_process};
+use eant_common::explore::{Exploration, GenerationReport, Snapshot};
 use eant_common::genome::Genome;
 use eant_common::select::Individual;
-use eant_common::servo::{PoseSet, ServoTask};
+use eant_common::servo::ServoTask;
 use eant_common::task::Task;
+
+use crate::checkpoint::{self, Checkpoint};
 
 /// What the command line says about a run, over the config file's settings.
 pub struct RunArgs {
@@ -22,6 +25,8 @@ pub struct RunArgs {
     pub strategy: Option<Strategy>,
     pub out: PathBuf,
     pub overwrite: bool,
+    /// Continue the run whose checkpoint is in this directory (its outputs stay there).
+    pub resume: Option<PathBuf>,
     pub threads: usize,
     /// Where the master listens (loopback by default).
     pub listen: std::net::SocketAddr,
@@ -36,13 +41,18 @@ pub struct RunArgs {
 
 /// The configuration file (or the defaults), then the command line's overrides.
 pub fn effective_config(args: &RunArgs) -> Result<RunConfig> {
+    with_overrides(args, RunConfig::default())
+}
+
+/// The configuration file (or `base`), then the command line's overrides.
+fn with_overrides(args: &RunArgs, base: RunConfig) -> Result<RunConfig> {
     let mut config = match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
             RunConfig::from_toml(&text).with_context(|| format!("{}", path.display()))?
         }
-        None => RunConfig::default(),
+        None => base,
     };
     if let Some(seed) = args.seed {
         config.seed = seed;
@@ -66,10 +76,54 @@ fn run_id(config: &RunConfig) -> String {
     format!("run-{started}-s{}", config.seed)
 }
 
+/// The checkpoint a resumed run continues, and its configuration: any `--config` or
+/// override must agree with the checkpoint's, key for key, or the resume is refused.
+fn resumed_config(args: &RunArgs, dir: &Path) -> Result<(RunConfig, Checkpoint)> {
+    let path = dir.join(checkpoint::FILE_NAME);
+    let saved = Checkpoint::load(&path)?;
+    let asked = with_overrides(args, saved.config.clone())?;
+    let differences = saved.config.differences(&asked);
+    if !differences.is_empty() {
+        let keys: Vec<String> = differences
+            .iter()
+            .map(|(key, saved, asked)| format!("{key} (checkpoint {saved}, asked {asked})"))
+            .collect();
+        bail!(
+            "refusing to resume {}: the settings differ from the checkpoint's in {}; \
+             a resumed run must use the checkpoint's settings to stay bit-identical",
+            dir.display(),
+            keys.join(", ")
+        );
+    }
+    Ok((asked, saved))
+}
+
 pub fn run(args: &RunArgs) -> Result<()> {
-    let config = effective_config(args)?;
+    let (config, saved) = match &args.resume {
+        Some(dir) => {
+            let (config, saved) = resumed_config(args, dir)?;
+            (config, Some(saved))
+        }
+        None => (effective_config(args)?, None),
+    };
+    let out = args.resume.as_ref().unwrap_or(&args.out);
     let task = ServoTask::with_margin(config.fitness_set, config.fitness_margin)?;
     let initial = Genome::minimal(task.inputs(), task.outputs())?;
+    let exploration = match &saved {
+        Some(saved) => {
+            if saved.task_fingerprint != task.fingerprint() {
+                bail!(
+                    "refusing to resume {}: the checkpoint's task has fingerprint {}, this \
+                     build's {}; it simulates a different task",
+                    out.display(),
+                    saved.task_fingerprint,
+                    task.fingerprint()
+                );
+            }
+            saved.exploration(initial, &out.join(checkpoint::FILE_NAME))?
+        }
+        None => Exploration::new(config.clone(), initial)?,
+    };
     if !args.listen.ip().is_loopback() && args.token.is_none() {
         bail!(
             "refusing to listen on {} without a token: bind a loopback address (the default)",
@@ -80,16 +134,21 @@ pub fn run(args: &RunArgs) -> Result<()> {
         tracing::warn!(listen = %args.listen,
             "no TLS: the token and the jobs cross the network in plaintext (see --tls-cert)");
     }
-    let run_id = run_id(&config);
-    let mut reporter = FileReporter::create(
-        &args.out,
-        args.overwrite,
-        run_id.clone(),
-        config.fitness_set,
-    )?;
+    let (run_id, mut reporter) = match &saved {
+        Some(saved) => (
+            saved.run_id.clone(),
+            FileReporter::resume(out, saved, &task)?,
+        ),
+        None => {
+            let run_id = run_id(&config);
+            let reporter = FileReporter::create(out, args.overwrite, run_id.clone(), &task)?;
+            (run_id, reporter)
+        }
+    };
     tracing::info!(
         run_id,
-        out = %args.out.display(),
+        out = %out.display(),
+        resumed_at = saved.as_ref().map(|s| s.snapshot.generation),
         seed = config.seed,
         strategy = config.strategy.name(),
         generations = config.generations,
@@ -99,7 +158,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         "run started"
     );
     let summary = if args.in_process {
-        run_in_process(&task, config, initial, args.threads, &mut reporter)?
+        continue_in_process(&task, exploration, args.threads, &mut reporter)?
     } else {
         let task: std::sync::Arc<dyn Task> = std::sync::Arc::new(task);
         let spec = eant_proto::v1::TaskSpec {
@@ -122,7 +181,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         runtime.block_on(crate::cluster::run(
             task,
             spec,
-            config,
+            exploration,
             options,
             &mut reporter,
         ))?
@@ -138,8 +197,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
         "run finished"
     );
     // The run's own Figure 3; a failure to draw it loses no result, so it only warns.
-    let figure = args.out.join("fitness.svg");
-    let drawn = crate::plot::read_run(&args.out).and_then(|curve| {
+    let figure = out.join("fitness.svg");
+    let drawn = crate::plot::read_run(out).and_then(|curve| {
         crate::plot::render(&[curve], &crate::plot::reference_lines(), &figure, false)
     });
     if let Err(err) = &drawn {
@@ -155,49 +214,104 @@ pub struct FileReporter {
     generations: std::fs::File,
     progress: bool,
     run_id: String,
+    task_fingerprint: String,
     /// The fitness poses scored as the paper does (no margin): each champion's e.
     fitted: ServoTask,
     /// The pose set the run is not fitted to: each champion's generalisation.
     heldout: ServoTask,
     /// The last champion's e on the fitness and the held-out poses.
     last: Option<(f64, f64)>,
+    /// The effective configuration, once the run has started.
+    config: Option<RunConfig>,
+    /// Every line of `generations.jsonl`, for the checkpoint.
+    history: Vec<serde_json::Value>,
+    /// Seconds the run had spent before this process took it over (0 unless resumed).
+    wall_offset: f64,
+    wall_seconds: f64,
 }
 
 impl FileReporter {
     /// Refuses a directory that holds another run's results unless `overwrite`.
-    pub fn create(
-        dir: &Path,
-        overwrite: bool,
-        run_id: String,
-        fitness_set: PoseSet,
-    ) -> Result<Self> {
+    pub fn create(dir: &Path, overwrite: bool, run_id: String, task: &ServoTask) -> Result<Self> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
         let log = dir.join("generations.jsonl");
         if log.exists() && !overwrite {
             bail!(
-                "{} already holds a run's results; choose another --out or pass --overwrite",
+                "{} already holds a run's results; choose another --out, pass --overwrite, \
+                 or continue it with --resume {}",
+                dir.display(),
                 dir.display()
             );
         }
+        // An overwritten run's checkpoint must not be resumed as this run's.
+        let old_checkpoint = dir.join(checkpoint::FILE_NAME);
+        if old_checkpoint.exists() {
+            std::fs::remove_file(&old_checkpoint)
+                .with_context(|| format!("cannot remove {}", old_checkpoint.display()))?;
+        }
         let generations = std::fs::File::create(&log)
             .with_context(|| format!("cannot create {}", log.display()))?;
-        Ok(FileReporter {
+        Ok(FileReporter::new(dir, generations, run_id, task))
+    }
+
+    /// Takes over a checkpointed run's directory: `generations.jsonl` and `champion.json`
+    /// are put back as they were at the checkpoint (a crash may have left a generation's
+    /// line past it), then the run appends to them.
+    pub fn resume(dir: &Path, saved: &Checkpoint, task: &ServoTask) -> Result<Self> {
+        let log = dir.join("generations.jsonl");
+        let lines: String = saved
+            .history
+            .iter()
+            .map(|line| format!("{line}\n"))
+            .collect();
+        checkpoint::write_durably(&log, lines.as_bytes())
+            .with_context(|| format!("cannot rewrite {}", log.display()))?;
+        if let Some(champion) = saved.snapshot.population.first() {
+            let path = dir.join("champion.json");
+            write_atomically(&path, &champion.genome.to_json())
+                .with_context(|| format!("cannot rewrite {}", path.display()))?;
+        }
+        let generations = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&log)
+            .with_context(|| format!("cannot open {}", log.display()))?;
+        let mut reporter = FileReporter::new(dir, generations, saved.run_id.clone(), task);
+        reporter.history = saved.history.clone();
+        reporter.wall_offset = saved.wall_seconds;
+        reporter.wall_seconds = saved.wall_seconds;
+        reporter.last = saved.history.last().and_then(|line| {
+            Some((
+                line.get("champion_error")?.as_f64()?,
+                line.get("champion_heldout_error")?.as_f64()?,
+            ))
+        });
+        Ok(reporter)
+    }
+
+    fn new(dir: &Path, generations: std::fs::File, run_id: String, task: &ServoTask) -> Self {
+        let fitness_set = task.set();
+        FileReporter {
             dir: dir.to_path_buf(),
             generations,
             progress: std::io::stderr().is_terminal(),
             run_id,
+            task_fingerprint: task.fingerprint(),
             fitted: ServoTask::new(fitness_set),
             heldout: ServoTask::new(fitness_set.held_out()),
             last: None,
-        })
+            config: None,
+            history: Vec::new(),
+            wall_offset: 0.0,
+            wall_seconds: 0.0,
+        }
     }
 
     /// Where a run's outputs are, and how its champion generalises, for the person who
     /// started it.
     fn summary(&self, figure: bool) -> String {
         let mut text = format!(
-            "results in {}: config.toml, generations.jsonl, champion.json{}",
+            "results in {}: config.toml, generations.jsonl, champion.json, checkpoint.json{}",
             self.dir.display(),
             if figure { ", fitness.svg" } else { "" }
         );
@@ -235,6 +349,7 @@ fn report_error(what: &Path, err: impl std::fmt::Display) -> ReportError {
 
 impl Reporter for FileReporter {
     fn start(&mut self, config: &RunConfig) -> Result<(), ReportError> {
+        self.config = Some(config.clone());
         let path = self.dir.join("config.toml");
         write_atomically(&path, &config.to_toml()).map_err(|e| report_error(&path, e))
     }
@@ -258,6 +373,8 @@ impl Reporter for FileReporter {
         champion: &Individual,
     ) -> Result<(), ReportError> {
         self.clear_progress();
+        let wall_seconds = self.wall_offset + wall_seconds;
+        self.wall_seconds = wall_seconds;
         let score = |task: &ServoTask, poses: &str| {
             task.evaluate_genome(&champion.genome)
                 .map(|eval| eval.error)
@@ -275,6 +392,7 @@ impl Reporter for FileReporter {
         writeln!(self.generations, "{line}")
             .and_then(|()| self.generations.flush())
             .map_err(|e| report_error(&path, e))?;
+        self.history.push(line);
         let champion_path = self.dir.join("champion.json");
         write_atomically(&champion_path, &champion.genome.to_json())
             .map_err(|e| report_error(&champion_path, e))?;
@@ -294,6 +412,30 @@ impl Reporter for FileReporter {
             champion_heldout_error = heldout,
             wall_seconds,
             "generation finished"
+        );
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, snapshot: &Snapshot) -> Result<(), ReportError> {
+        let config = self
+            .config
+            .clone()
+            .ok_or_else(|| ReportError("a checkpoint before the run started".into()))?;
+        let saved = Checkpoint {
+            run_id: self.run_id.clone(),
+            task_fingerprint: self.task_fingerprint.clone(),
+            config,
+            snapshot: snapshot.clone(),
+            wall_seconds: self.wall_seconds,
+            history: self.history.clone(),
+        };
+        saved
+            .save(&self.dir.join(checkpoint::FILE_NAME))
+            .map_err(|e| ReportError(e.to_string()))?;
+        tracing::debug!(
+            run_id = self.run_id,
+            generation = snapshot.generation,
+            "checkpoint written"
         );
         Ok(())
     }

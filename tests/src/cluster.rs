@@ -81,6 +81,38 @@ impl Master {
         }
     }
 
+    /// Waits for an event whose fields satisfy `wanted`.
+    pub fn wait_until(
+        &self,
+        what: &str,
+        wanted: impl Fn(&serde_json::Value) -> bool,
+    ) -> serde_json::Value {
+        let deadline = Instant::now() + Duration::from_secs(180);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let event = self
+                .events
+                .recv_timeout(left)
+                .unwrap_or_else(|_| panic!("no event from the master: {what}"));
+            if wanted(&event["fields"]) {
+                return event;
+            }
+        }
+    }
+
+    /// Waits until the checkpoint after `finished` generations is on disk.
+    pub fn wait_for_checkpoint(&self, finished: u64) {
+        self.wait_until(&format!("checkpoint {finished}"), |fields| {
+            fields["message"] == "checkpoint written" && fields["generation"] == finished
+        });
+    }
+
+    /// SIGKILL, as a crash or the OOM killer would; waits for the process to end.
+    pub fn kill(&mut self) {
+        self.child.kill().expect("SIGKILL");
+        self.child.wait().expect("the killed master is reaped");
+    }
+
     pub fn address(&self) -> String {
         format!("http://{}", self.socket_address())
     }

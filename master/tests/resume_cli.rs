@@ -1,0 +1,263 @@
+//! `eant-master run --resume`: a run killed at any point continues from its last
+//! checkpoint to the champion an uninterrupted run finds, byte for byte; a checkpoint or
+//! settings that cannot be trusted are refused, naming what is wrong, and leave the run
+//! directory as it was.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use eant_tests::cluster::{Master, out_dir};
+use eant_tests::{master, scratch};
+
+/// Four generations whose jobs take long enough that a kill lands inside one.
+const RUN: &str = "generations = 4\nmax_population = 3\n[cmaes]\nmax_fevals = 450\n";
+
+fn run_to_end(name: &str, config: &Path, extra: &[&str]) -> PathBuf {
+    let out = out_dir(name);
+    let mut args = vec!["run", "--config", config.to_str().unwrap()];
+    args.extend(["--out", out.to_str().unwrap(), "--listen", "127.0.0.1:0"]);
+    args.extend(extra);
+    let result = master(&args);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    out
+}
+
+fn resume(dir: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["run", "--resume", dir.to_str().unwrap()];
+    args.extend(["--listen", "127.0.0.1:0", "--log-format", "json"]);
+    args.extend(extra);
+    master(&args)
+}
+
+/// generations.jsonl without its wall-clock field.
+fn generations_without_time(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("generations.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let mut value: serde_json::Value = serde_json::from_str(line).unwrap();
+            value.as_object_mut().unwrap().remove("wall_seconds");
+            value
+        })
+        .collect()
+}
+
+/// The checkpoint's state without its clock.
+fn checkpoint_state(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("checkpoint.json")).unwrap();
+    let mut state = serde_json::from_str::<serde_json::Value>(&text).unwrap()["state"].take();
+    let object = state.as_object_mut().unwrap();
+    object.remove("wall_seconds");
+    object.remove("run_id");
+    for line in state["history"].as_array_mut().unwrap() {
+        line.as_object_mut().unwrap().remove("wall_seconds");
+    }
+    state
+}
+
+/// Kills a run (in process, or a master with embedded workers) once `finished`
+/// generations are checkpointed, resumes it, and checks it against `reference`.
+fn kill_and_resume(name: &str, config: &Path, finished: u64, extra: &[&str], reference: &Path) {
+    let out = out_dir(name);
+    let mut run = Master::start(config, &out, extra);
+    run.wait_for_checkpoint(finished);
+    run.kill();
+    // A crash between a generation's log line and its checkpoint leaves a line too many.
+    let log = out.join("generations.jsonl");
+    let mut lines = std::fs::read_to_string(&log).unwrap();
+    lines.push_str("{\"generation\": 99, \"left\": \"by a crash\"}\n");
+    std::fs::write(&log, lines).unwrap();
+    let resumed = resume(&out, extra);
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    // It went on from the checkpoint, not from the start.
+    let events: Vec<serde_json::Value> = String::from_utf8_lossy(&resumed.stderr)
+        .lines()
+        .filter_map(|line| serde_json::from_str::<serde_json::Value>(line).ok())
+        .map(|event| event["fields"].clone())
+        .collect();
+    let started = events
+        .iter()
+        .find(|f| f["message"] == "run started")
+        .unwrap();
+    let resumed_at = started["resumed_at"]
+        .as_u64()
+        .expect("a resumed run says where");
+    assert!(
+        (finished..4).contains(&resumed_at),
+        "{name}: resumed at {resumed_at}"
+    );
+    let ran = events
+        .iter()
+        .filter(|f| f["message"] == "generation finished")
+        .count() as u64;
+    assert_eq!(
+        ran,
+        4 - resumed_at,
+        "{name}: generations run after the resume"
+    );
+    let champion = |dir: &Path| std::fs::read_to_string(dir.join("champion.json")).unwrap();
+    assert_eq!(champion(&out), champion(reference), "{name}: the champion");
+    assert_eq!(
+        generations_without_time(&out),
+        generations_without_time(reference),
+        "{name}: generations.jsonl"
+    );
+    assert_eq!(
+        checkpoint_state(&out),
+        checkpoint_state(reference),
+        "{name}"
+    );
+}
+
+#[test]
+fn a_killed_run_resumes_bit_identically_in_process_and_on_the_cluster() {
+    let config = scratch("resume.toml", RUN);
+    let reference = run_to_end("resume-reference", &config, &["--in-process"]);
+    assert_eq!(generations_without_time(&reference).len(), 4);
+    kill_and_resume(
+        "resume-in-process",
+        &config,
+        1,
+        &["--in-process"],
+        &reference,
+    );
+    kill_and_resume(
+        "resume-cluster",
+        &config,
+        2,
+        &["--workers", "2", "--threads", "2"],
+        &reference,
+    );
+    // Resuming a finished run changes nothing and says so.
+    let before = files(&reference);
+    let again = resume(&reference, &["--in-process"]);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_eq!(generations_without_time(&reference).len(), 4);
+    assert_eq!(
+        files(&reference)["champion.json"],
+        before["champion.json"],
+        "the champion stays"
+    );
+}
+
+/// Every file of a run directory, by name.
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|entry| {
+            let entry = entry.unwrap();
+            let name = entry.file_name().to_string_lossy().into_owned();
+            (name, std::fs::read(entry.path()).unwrap())
+        })
+        .collect()
+}
+
+/// Resumes `dir` with `extra` and expects a refusal that says `says`, with no file of
+/// the run directory changed.
+fn refused(dir: &Path, extra: &[&str], says: &str) {
+    let before = files(dir);
+    let result = resume(dir, extra);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!result.status.success(), "resumed despite {says}: {stderr}");
+    assert!(stderr.contains(says), "wanted {says:?} in: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(
+        files(dir),
+        before,
+        "a refused resume changed {}",
+        dir.display()
+    );
+}
+
+#[test]
+fn untrustworthy_checkpoints_and_differing_settings_are_refused_without_a_change() {
+    let config = scratch(
+        "resume-refusals.toml",
+        "generations = 2\nmax_population = 2\n[cmaes]\nmax_fevals = 60\n",
+    );
+    let run = run_to_end("resume-refusals", &config, &["--in-process"]);
+    let checkpoint = run.join("checkpoint.json");
+    let good = std::fs::read_to_string(&checkpoint).unwrap();
+
+    // Settings that differ from the checkpoint's, on the command line or in a file.
+    refused(&run, &["--seed", "5"], "seed (checkpoint 1, asked 5)");
+    let other = scratch(
+        "resume-other.toml",
+        "generations = 2\nmax_population = 3\n[cmaes]\nmax_fevals = 61\n",
+    );
+    refused(
+        &run,
+        &["--config", other.to_str().unwrap()],
+        "cmaes.max_fevals (checkpoint 60, asked 61), max_population (checkpoint 2, asked 3)",
+    );
+    let wrong_type = scratch("resume-type.toml", "generations = \"two\"\n");
+    refused(
+        &run,
+        &["--config", wrong_type.to_str().unwrap()],
+        "generations",
+    );
+
+    let with = |text: &str, says: &str| {
+        std::fs::write(&checkpoint, text).unwrap();
+        refused(&run, &[], says);
+    };
+    with(&good[..good.len() / 2], "is truncated");
+    with("", "is truncated");
+    with("checkpoint, please\n", "is not JSON");
+    with(
+        &std::fs::read_to_string(run.join("champion.json")).unwrap(),
+        "is not an eant checkpoint (format \"eant-genome/1\"",
+    );
+    with(
+        &good.replacen("\"version\": 1", "\"version\": 2", 1),
+        "is checkpoint version 2; this build reads version 1",
+    );
+    // One changed digit anywhere in the state is caught by the checksum.
+    let flipped = good.replacen("\"fevals\": ", "\"fevals\": 1", 1);
+    with(&flipped, "is corrupt");
+    // A state that hashes right but breaks the rules: re-checksummed edits.
+    let rehashed = |edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut document: serde_json::Value = serde_json::from_str(&good).unwrap();
+        edit(&mut document["state"]);
+        document["checksum"] = eant_master::checkpoint::checksum(&document["state"]).into();
+        serde_json::to_string_pretty(&document).unwrap()
+    };
+    with(
+        &rehashed(&|s| s["population"][0]["genome"]["genes"][0]["neuron"]["inputs"] = 99.into()),
+        "individual",
+    );
+    with(
+        &rehashed(&|s| s["population"][0]["error"] = (-1.0).into()),
+        "is not a finite e",
+    );
+    with(
+        &rehashed(&|s| s["history"] = serde_json::json!([])),
+        "0 history lines",
+    );
+    with(
+        &rehashed(&|s| s["generation"] = "two".into()),
+        "state: invalid type",
+    );
+    with(
+        &rehashed(&|s| s["config"]["runs_per_individual"] = 0.into()),
+        "runs_per_individual",
+    );
+    with(
+        &rehashed(&|s| s["task_fingerprint"] = "0000".into()),
+        "the checkpoint's task has fingerprint 0000",
+    );
+    std::fs::remove_file(&checkpoint).unwrap();
+    refused(&run, &[], "cannot read");
+}
