@@ -100,6 +100,10 @@ impl Fingerprint {
     pub fn hex(&self) -> String {
         format!("{:016x}", self.0)
     }
+
+    pub fn value(&self) -> u64 {
+        self.0
+    }
 }
 
 /// A cheap stand-in task for testing the method's plumbing (exploration, selection, the

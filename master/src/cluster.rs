@@ -21,7 +21,8 @@ use tonic::transport::Server;
 use tonic::transport::server::TcpIncoming;
 use tonic_health::ServingStatus;
 
-use crate::coordinator::{CoordinatorService, Hub, HubSettings, Summary};
+use crate::coordinator::CoordinatorService;
+use crate::hub::{Hub, HubSettings, Summary};
 
 pub struct ClusterOptions {
     pub run_id: String,

@@ -1,10 +1,12 @@
-//! The EANT master as a library: the gRPC coordinator (`coordinator`, `scheduler`), a run
+//! The EANT master as a library: the gRPC coordinator (`coordinator`, its shared
+//! state `hub`, `scheduler`), checkpoints (`checkpoint`), a run
 //! on the cluster (`cluster`) or in process (`run`), and the command-line tools. The
 //! `eant-master` binary is a thin front; benchmarks and embedders use these directly.
 
 pub mod checkpoint;
 pub mod cluster;
 pub mod coordinator;
+pub mod hub;
 pub mod plot;
 pub mod run;
 pub mod rundir;

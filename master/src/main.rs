@@ -108,6 +108,13 @@ enum Command {
         /// workers heartbeat six times per lease.
         #[arg(long, default_value_t = 30_000)]
         lease_ttl_ms: u64,
+        /// Runs of a job (lease expiries and rejected results count) before it is given
+        /// up and its individual gets the worst fitness.
+        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..))]
+        max_attempts: u32,
+        /// Workers registered at once; further ones are refused.
+        #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u64).range(1..))]
+        max_workers: u64,
         /// A shared token every worker must present; required to listen beyond loopback.
         #[arg(long, env = "EANT_TOKEN", hide_env_values = true)]
         token: Option<String>,
@@ -201,7 +208,9 @@ fn init_logging(format: LogFormat) {
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr);
+        .with_writer(std::io::stderr)
+        // Colour codes only for a terminal, not for a log file or a collector.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
     match format {
         LogFormat::Text => builder.init(),
         LogFormat::Json => builder.json().init(),
@@ -235,6 +244,8 @@ fn run(cli: Cli) -> Result<()> {
             listen,
             in_process,
             lease_ttl_ms,
+            max_attempts,
+            max_workers,
             token,
             token_file,
             tls_cert,
@@ -266,6 +277,8 @@ fn run(cli: Cli) -> Result<()> {
                 workers,
                 in_process,
                 lease_ttl: std::time::Duration::from_millis(lease_ttl_ms.max(100)),
+                max_attempts,
+                max_workers: max_workers as usize,
                 token,
                 tls,
             })?;

@@ -35,6 +35,8 @@ pub struct RunArgs {
     /// Run the engine in this process without the cluster (the reference for tests).
     pub in_process: bool,
     pub lease_ttl: std::time::Duration,
+    pub max_attempts: u32,
+    pub max_workers: usize,
     pub token: Option<String>,
     pub tls: Option<eant_proto::tls::ServerTls>,
 }
@@ -170,7 +172,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
             run_id: run_id.clone(),
             listen: args.listen,
             embedded_workers: args.workers.unwrap_or(args.threads),
-            hub: crate::coordinator::HubSettings::for_lease(args.lease_ttl),
+            hub: crate::hub::HubSettings {
+                max_attempts: args.max_attempts,
+                max_workers: args.max_workers,
+                ..crate::hub::HubSettings::for_lease(args.lease_ttl)
+            },
             token: args.token.clone(),
             tls: args.tls.clone(),
         };

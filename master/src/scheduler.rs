@@ -89,6 +89,13 @@ impl Scheduler {
         }
     }
 
+    /// Numbers jobs from `first` on (a master process numbers its jobs apart from an
+    /// earlier one's, so that a worker's late word on an old job cannot match a new one).
+    pub fn numbering_from(mut self, first: u64) -> Self {
+        self.next_job_id = first;
+        self
+    }
+
     /// Replaces the book with a new generation's jobs, all queued at attempt 0, the
     /// largest structures first: the longest jobs start first, so the generation's last
     /// jobs are short and the workers finish together (results are merged by id, so the

@@ -1,7 +1,8 @@
 //! Integration tests live in `tests/`; this library holds their shared helpers: the
-//! workspace's built binaries, scratch files, and (`cluster`) real master and worker
-//! processes on loopback.
+//! workspace's built binaries, scratch files, (`cluster`) real master and worker
+//! processes on loopback, and (`chaos`) the fault-injection driver with its binary.
 
+pub mod chaos;
 pub mod cluster;
 
 use std::path::{Path, PathBuf};

@@ -110,7 +110,76 @@ fn error_chain(err: &(dyn std::error::Error + 'static)) -> String {
     text
 }
 
+/// Waits between retries while the master is away: doubling from 100 ms to 10 s, each
+/// wait spread by ±25 % (from a stream seeded by the worker's name, not the clock) so
+/// that workers which lost the same master do not come back in lock-step.
+struct Backoff {
+    delay: Duration,
+    jitter: u64,
+}
+
+impl Backoff {
+    const FIRST: Duration = Duration::from_millis(100);
+    const CAP: Duration = Duration::from_secs(10);
+
+    fn new(name: &str) -> Self {
+        let seed = eant_common::task::Fingerprint::default().str(name).value();
+        Backoff {
+            delay: Self::FIRST,
+            jitter: seed | 1,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.delay = Self::FIRST;
+    }
+
+    /// The next wait, and the one after it doubled.
+    fn next(&mut self) -> Duration {
+        self.jitter ^= self.jitter << 13;
+        self.jitter ^= self.jitter >> 7;
+        self.jitter ^= self.jitter << 17;
+        let spread = 0.75 + 0.5 * (self.jitter >> 11) as f64 / (1u64 << 53) as f64;
+        let wait = self.delay.mul_f64(spread);
+        self.delay = (self.delay * 2).min(Self::CAP);
+        wait
+    }
+}
+
+/// Errors that say the master (or the path to it) is away for now, not that it refuses.
+fn is_transient(status: &tonic::Status) -> bool {
+    matches!(
+        status.code(),
+        tonic::Code::Unavailable
+            | tonic::Code::Unknown
+            | tonic::Code::Cancelled
+            | tonic::Code::DeadlineExceeded
+            | tonic::Code::Internal
+            | tonic::Code::ResourceExhausted
+    )
+}
+
 type Client = CoordinatorClient<InterceptedService<Channel, Bearer>>;
+
+/// Registers again (after the master dropped this worker, or a new master took over the
+/// address), retrying while the master is away; returns the new id.
+async fn register_again(
+    rpc: &mut Client,
+    request: v1::RegisterRequest,
+    backoff: &mut Backoff,
+) -> Result<u64> {
+    loop {
+        match rpc.register(request.clone()).await {
+            Ok(reply) => return Ok(reply.into_inner().worker_id),
+            Err(status) if is_transient(&status) => {
+                let wait = backoff.next();
+                tracing::warn!(error = %status, retry_in_ms = wait.as_millis() as u64, "registering again: master unavailable");
+                tokio::time::sleep(wait).await;
+            }
+            Err(status) => return Err(status).context("registering again with the master"),
+        }
+    }
+}
 
 fn client(channel: Channel, token: Bearer) -> Client {
     CoordinatorClient::with_interceptor(channel, token)
@@ -180,6 +249,8 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         let interval = Duration::from_millis(reply.heartbeat_interval_ms.max(100));
         tokio::spawn(async move {
             let mut ticks = tokio::time::interval(interval);
+            // One warning per outage, not one per tick.
+            let mut failing = false;
             loop {
                 ticks.tick().await;
                 let worker_id = id.load(Ordering::Relaxed);
@@ -189,19 +260,28 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
                     .iter()
                     .copied()
                     .collect();
-                if let Err(err) = rpc
+                match rpc
                     .heartbeat(v1::HeartbeatRequest {
                         worker_id,
                         running_job_ids,
                     })
                     .await
                 {
-                    tracing::warn!(worker = worker_id, error = %err, "heartbeat failed");
+                    Err(err) if !failing => {
+                        failing = true;
+                        tracing::warn!(worker = worker_id, error = %err, "heartbeat failed; retrying each interval");
+                    }
+                    Ok(_) if failing => {
+                        failing = false;
+                        tracing::info!(worker = worker_id, "heartbeats answered again");
+                    }
+                    _ => {}
                 }
             }
         })
     };
     let (done_tx, mut done_rx) = mpsc::unbounded_channel::<Finished>();
+    let lease_ttl = Duration::from_millis(reply.lease_ttl_ms.max(100));
     let completer = {
         let (mut rpc, running, id) = (rpc.clone(), Arc::clone(&running), Arc::clone(&id));
         tokio::spawn(async move {
@@ -213,16 +293,28 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
                     attempt: done.attempt,
                     results: done.results.iter().map(result_to_wire).collect(),
                 };
-                match rpc.complete(request).await {
-                    Ok(reply) if !reply.get_ref().accepted => {
-                        tracing::warn!(worker = worker_id, job = done.job_id, reason = %reply.get_ref().reason, "result not accepted");
+                // A network blip must not waste a finished job: retry for about a lease.
+                // Past that the master has re-queued it, and a new master would not know
+                // the job at all.
+                let mut backoff = Backoff::new(&format!("{worker_id}/{}", done.job_id));
+                let give_up = tokio::time::Instant::now() + lease_ttl;
+                loop {
+                    match rpc.complete(request.clone()).await {
+                        Ok(reply) if !reply.get_ref().accepted => {
+                            tracing::warn!(worker = worker_id, job = done.job_id, reason = %reply.get_ref().reason, "result not accepted");
+                        }
+                        Ok(_) => {
+                            tracing::debug!(worker = worker_id, job = done.job_id, "job completed")
+                        }
+                        Err(err) if is_transient(&err) && tokio::time::Instant::now() < give_up => {
+                            tokio::time::sleep(backoff.next()).await;
+                            continue;
+                        }
+                        Err(err) => {
+                            tracing::warn!(worker = worker_id, job = done.job_id, error = %err, "completing failed; the result is dropped")
+                        }
                     }
-                    Ok(_) => {
-                        tracing::debug!(worker = worker_id, job = done.job_id, "job completed")
-                    }
-                    Err(err) => {
-                        tracing::warn!(worker = worker_id, job = done.job_id, error = %err, "completing failed")
-                    }
+                    break;
                 }
                 running
                     .lock()
@@ -233,6 +325,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     };
 
     let free = Arc::new(Semaphore::new(slots));
+    let mut backoff = Backoff::new(&options.name);
     let threads_per_job = (options.threads / slots).max(1);
     loop {
         let worker_id = id.load(Ordering::Relaxed);
@@ -255,22 +348,34 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
             () = &mut shutdown => break,
         };
         let reply = match reply {
-            Ok(reply) => reply.into_inner(),
-            Err(status) if status.code() == tonic::Code::Unavailable => {
-                tracing::warn!(worker = worker_id, error = %status, "master unavailable; retrying");
-                tokio::time::sleep(Duration::from_secs(1)).await;
+            Ok(reply) => {
+                backoff.reset();
+                reply.into_inner()
+            }
+            Err(status) if is_transient(&status) => {
+                // The master is away (crashed, restarting, cut off): it holds the run's
+                // state, this worker none that matters, so wait for it to come back.
+                drop(permits);
+                let wait = backoff.next();
+                tracing::warn!(worker = worker_id, error = %status, retry_in_ms = wait.as_millis() as u64, "master unavailable; retrying");
+                tokio::select! {
+                    () = tokio::time::sleep(wait) => {}
+                    () = &mut shutdown => break,
+                }
                 continue;
             }
             Err(status) if status.code() == tonic::Code::NotFound => {
-                // The master dropped us as lost (e.g. we were paused): join again. Jobs
-                // held under the old id were re-queued by the master already.
-                tracing::warn!(worker = worker_id, error = %status, "the master had dropped this worker; registering again");
-                let reply = rpc
-                    .register(register(fingerprint.clone()))
-                    .await
-                    .context("registering again with the master")?
-                    .into_inner();
-                id.store(reply.worker_id, Ordering::Relaxed);
+                // The master dropped us as lost (e.g. we were paused), or a new master
+                // resumed the run on this address: join again. Jobs held under the old id
+                // were re-queued by the master already.
+                drop(permits);
+                tracing::warn!(worker = worker_id, error = %status, "the master does not know this worker; registering again");
+                let new_id = tokio::select! {
+                    new_id = register_again(&mut rpc, register(fingerprint.clone()), &mut backoff) => new_id?,
+                    () = &mut shutdown => break,
+                };
+                id.store(new_id, Ordering::Relaxed);
+                tracing::info!(worker = new_id, "registered again");
                 continue;
             }
             Err(status) => {

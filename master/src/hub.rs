@@ -1,0 +1,318 @@
+//! The state the master's gRPC service and its generation loop share (design section 6):
+//! the registered workers, the scheduler's leases, and the verification of every result
+//! by the master's own fitness evaluation before it can reach the population.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use eant_common::exploit::{ExploitJob, RunResult};
+use eant_common::task::Task;
+use eant_proto::convert::result_from_wire;
+use eant_proto::v1;
+use tokio::sync::Notify;
+use tonic::Status;
+
+use crate::scheduler::{Requeued, Scheduler};
+
+/// How the master treats its workers.
+#[derive(Clone, Debug)]
+pub struct HubSettings {
+    pub lease_ttl: Duration,
+    pub heartbeat_interval: Duration,
+    /// A job whose lease ends (or whose result is rejected) this many times is given up:
+    /// its individual gets the worst fitness and the run goes on.
+    pub max_attempts: u32,
+    /// The longest a `NextJob` call may wait for work.
+    pub max_wait: Duration,
+    /// Registered workers at most; further `Register` calls are refused, so that a flood
+    /// of them cannot exhaust the master.
+    pub max_workers: usize,
+}
+
+impl HubSettings {
+    /// Heartbeats six times per lease and long-polls for at most half of one, so that a
+    /// live worker never loses a lease to timing.
+    pub fn for_lease(lease_ttl: Duration) -> Self {
+        HubSettings {
+            lease_ttl,
+            heartbeat_interval: lease_ttl / 6,
+            max_attempts: 4,
+            max_wait: (lease_ttl / 2).min(Duration::from_secs(20)),
+            max_workers: 1024,
+        }
+    }
+}
+
+#[derive(Debug)]
+pub(crate) struct WorkerInfo {
+    pub(crate) name: String,
+    pub(crate) slots: u32,
+    pub(crate) jobs_done: u64,
+    pub(crate) last_seen: Instant,
+}
+
+/// The population figures `Status` reports.
+#[derive(Clone, Debug, Default)]
+pub struct Summary {
+    pub generation: u32,
+    pub best_error: f64,
+    pub median_error: f64,
+    pub population: u32,
+}
+
+#[derive(Debug)]
+pub(crate) struct HubState {
+    pub(crate) scheduler: Scheduler,
+    pub(crate) workers: BTreeMap<u64, WorkerInfo>,
+    pub(crate) next_worker: u64,
+    pub(crate) summary: Summary,
+    pub(crate) finished: bool,
+}
+
+/// Worker and job ids start at a value of this master process's own, so that a worker
+/// that registered with an earlier master on the same address (before a crash and a
+/// resume), or its word on an earlier master's job, cannot pass for this one's. The ids
+/// affect no result: results are keyed by individual id.
+fn first_id() -> u64 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let incarnation = eant_common::task::Fingerprint::default()
+        .u64(nanos)
+        .u64(std::process::id().into())
+        .value();
+    // 31 bits of incarnation above 20 bits of count: below 2^53, exact in any JSON reader.
+    ((incarnation & 0x7fff_ffff) << 20) + 1
+}
+
+/// The state the service and the generation loop share.
+pub struct Hub {
+    pub(crate) run_id: String,
+    pub(crate) task: Arc<dyn Task>,
+    pub(crate) spec: v1::TaskSpec,
+    pub(crate) fingerprint: String,
+    pub(crate) settings: HubSettings,
+    pub(crate) state: Mutex<HubState>,
+    /// Woken when jobs are queued or the run ends (long-polls wait on it).
+    pub(crate) jobs_ready: Notify,
+    /// Woken when a job is done or given up (the generation loop waits on it).
+    pub(crate) progress: Notify,
+}
+
+impl Hub {
+    pub fn new(
+        run_id: String,
+        task: Arc<dyn Task>,
+        spec: v1::TaskSpec,
+        settings: HubSettings,
+    ) -> Arc<Self> {
+        let fingerprint = task.fingerprint();
+        let incarnation = first_id();
+        Arc::new(Hub {
+            run_id,
+            task,
+            spec,
+            fingerprint,
+            state: Mutex::new(HubState {
+                scheduler: Scheduler::new(settings.lease_ttl, settings.max_attempts)
+                    .numbering_from(incarnation),
+                workers: BTreeMap::new(),
+                next_worker: incarnation,
+                summary: Summary::default(),
+                finished: false,
+            }),
+            settings,
+            jobs_ready: Notify::new(),
+            progress: Notify::new(),
+        })
+    }
+
+    pub(crate) fn lock(&self) -> MutexGuard<'_, HubState> {
+        // A panic while holding the lock is a bug; its data is still consistent enough
+        // to report, so recover rather than cascade.
+        self.state
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    pub fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    /// Queues a generation's jobs.
+    pub fn start_generation(&self, jobs: Vec<ExploitJob>) {
+        self.lock().scheduler.start_generation(jobs);
+        self.jobs_ready.notify_waiters();
+    }
+
+    /// Waits until every job of the generation is done or given up, calling `on_progress`
+    /// (jobs ended, jobs) whenever that count grows; returns the outcomes by individual id.
+    pub async fn generation_outcomes(
+        &self,
+        mut on_progress: impl FnMut(usize, usize),
+    ) -> Vec<(u64, Option<Vec<RunResult>>)> {
+        let mut reported = 0;
+        loop {
+            let notified = self.progress.notified();
+            let mut notified = std::pin::pin!(notified);
+            notified.as_mut().enable();
+            let (ended, total) = {
+                let mut state = self.lock();
+                if state.scheduler.generation_done() {
+                    let (ended, total) = state.scheduler.progress();
+                    let outcomes = state.scheduler.take_outcomes();
+                    drop(state);
+                    if ended > reported {
+                        on_progress(ended, total);
+                    }
+                    return outcomes;
+                }
+                state.scheduler.progress()
+            };
+            if ended > reported {
+                reported = ended;
+                on_progress(ended, total);
+            }
+            notified.await;
+        }
+    }
+
+    pub fn set_summary(&self, summary: Summary) {
+        self.lock().summary = summary;
+    }
+
+    /// Ends the run: long-polls return with `finished`, and workers leave.
+    pub fn finish(&self) {
+        self.lock().finished = true;
+        self.jobs_ready.notify_waiters();
+    }
+
+    /// After `finish`: waits (at most `limit`) for the registered workers to learn that
+    /// the run is over and leave, so that none is cut off mid-call.
+    pub async fn wait_for_workers_to_leave(&self, limit: Duration) {
+        let deadline = Instant::now() + limit;
+        while !self.lock().workers.is_empty() && Instant::now() < deadline {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
+    /// Takes back expired leases; run periodically.
+    pub fn reap(&self) {
+        let now = Instant::now();
+        let (requeued, lost) = {
+            let mut state = self.lock();
+            let requeued = state.scheduler.reap(now);
+            // A worker silent for two leases is gone (killed, or cut off).
+            let silent = 2 * self.settings.lease_ttl;
+            let lost: Vec<(u64, String)> = state
+                .workers
+                .iter()
+                .filter(|(_, w)| now.duration_since(w.last_seen) > silent)
+                .map(|(&id, w)| (id, w.name.clone()))
+                .collect();
+            for (id, _) in &lost {
+                state.workers.remove(id);
+            }
+            (requeued, lost)
+        };
+        for (worker, name) in &lost {
+            tracing::warn!(run_id = %self.run_id, worker, %name, "worker lost");
+        }
+        self.log_requeued(&requeued, "lease expired");
+        if !requeued.is_empty() {
+            self.jobs_ready.notify_waiters();
+            self.progress.notify_waiters();
+        }
+    }
+
+    pub(crate) fn log_requeued(&self, requeued: &[Requeued], why: &str) {
+        for r in requeued {
+            match r.next_attempt {
+                Some(attempt) => tracing::warn!(
+                    run_id = %self.run_id, generation = r.generation, job = r.job_id,
+                    worker = r.worker, attempt, reason = why, "job re-queued"
+                ),
+                None => tracing::error!(
+                    run_id = %self.run_id, generation = r.generation, job = r.job_id,
+                    worker = r.worker, reason = why, "job given up: attempts exhausted, the individual gets no result"
+                ),
+            }
+        }
+    }
+
+    pub(crate) fn known_worker(&self, state: &mut HubState, worker: u64) -> Result<(), Status> {
+        match state.workers.get_mut(&worker) {
+            Some(info) => {
+                info.last_seen = Instant::now();
+                Ok(())
+            }
+            None => Err(Status::not_found(format!(
+                "worker {worker} is not registered with run {} (register again)",
+                self.run_id
+            ))),
+        }
+    }
+
+    pub(crate) fn check_fingerprint(&self, theirs: &str) -> Result<(), Status> {
+        if theirs == self.fingerprint {
+            return Ok(());
+        }
+        Err(Status::failed_precondition(format!(
+            "task fingerprint mismatch: the worker's task {} is {theirs}, the master's is {}; \
+             the two builds simulate different tasks",
+            self.spec.name, self.fingerprint
+        )))
+    }
+
+    /// Checks a job's results against the job and the master's own evaluation; the
+    /// results to keep carry the master's errors.
+    pub(crate) fn verify(
+        &self,
+        job: &ExploitJob,
+        results: &[v1::RunResult],
+    ) -> Result<Vec<RunResult>, String> {
+        let runs = job.settings.runs;
+        if results.len() != runs {
+            return Err(format!(
+                "{} results for a job of {runs} runs",
+                results.len()
+            ));
+        }
+        let weights = job.genome.weight_count();
+        let mut evaluator = self
+            .task
+            .evaluator(&job.genome)
+            .map_err(|e| e.to_string())?;
+        let mut verified = Vec::with_capacity(runs);
+        for (i, wire) in results.iter().enumerate() {
+            let result = result_from_wire(wire).map_err(|e| e.to_string())?;
+            if result.run as usize != i {
+                return Err(format!("result {i} is labelled run {}", result.run));
+            }
+            if result.weights.len() != weights {
+                return Err(format!(
+                    "run {i} has {} weights; the structure has {weights}",
+                    result.weights.len()
+                ));
+            }
+            if let Some(w) = result.weights.iter().position(|w| !w.is_finite()) {
+                return Err(format!("run {i}: weight {w} is not finite"));
+            }
+            let truth = evaluator
+                .error(&result.weights)
+                .map_err(|e| e.to_string())?;
+            let claimed = result.error;
+            if !(claimed.is_finite() && (claimed - truth).abs() <= 1e-9 * truth.abs().max(1e-300)) {
+                return Err(format!(
+                    "run {i} claims error {claimed}; the master computes {truth}"
+                ));
+            }
+            verified.push(RunResult {
+                error: truth,
+                ..result
+            });
+        }
+        Ok(verified)
+    }
+}
