@@ -126,7 +126,7 @@ fn signal(pid: u32, signal: &str) {
 }
 
 /// A port that was free a moment ago: the master must come back on the same address.
-fn free_port() -> u16 {
+pub fn free_port() -> u16 {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
     listener.local_addr().unwrap().port()
 }

@@ -35,18 +35,21 @@ impl Master {
         } else {
             &["--workers", "0"]
         };
+        let mut args = vec!["run", "--listen", "127.0.0.1:0"];
+        args.extend_from_slice(workers);
+        args.extend(["--config", config.to_str().unwrap()]);
+        args.extend(["--out", out.to_str().unwrap()]);
+        args.extend_from_slice(extra);
+        Master::spawn(&args)
+    }
+
+    /// `eant-master` with `args` as they are (plus JSON logs), followed event by event.
+    pub fn spawn(args: &[&str]) -> Master {
         let mut child = Command::new(binary("eant-master"))
-            .args(["run", "--listen", "127.0.0.1:0", "--log-format", "json"])
+            .args(args)
+            .args(["--log-format", "json"])
             // Job events are debug-level; the tests follow them.
             .env("RUST_LOG", JOB_EVENTS)
-            .args(workers)
-            .args([
-                "--config",
-                config.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .args(extra)
             .stderr(Stdio::piped())
             .spawn()
             .expect("the master starts");

@@ -89,7 +89,7 @@ fn signal(child: &std::process::Child, signal: &str) {
 }
 
 #[test]
-fn a_paused_worker_dropped_as_lost_joins_again() {
+fn a_paused_worker_dropped_as_lost_has_its_late_result_ignored_and_joins_again() {
     let config = scratch(
         "cluster-pause.toml",
         "generations = 2\nmax_population = 2\n[cmaes]\nmax_fevals = 1000\n",
@@ -103,9 +103,77 @@ fn a_paused_worker_dropped_as_lost_joins_again() {
     signal(&worker, "-STOP");
     master.wait_for("worker lost", Some(("name", "sleeper")));
     signal(&worker, "-CONT");
-    master.wait_for("worker joined", Some(("name", "sleeper")));
+    // Its result, late, is ignored; and it joins again.
+    let (mut ignored, mut joined) = (false, false);
+    while !(ignored && joined) {
+        let event = master.wait_until("the late result and the new registration", |f| {
+            f["message"] == "completion ignored" || f["message"] == "worker joined"
+        });
+        let fields = &event["fields"];
+        ignored |=
+            fields["message"] == "completion ignored" && fields["outcome"] == "UnknownWorker";
+        joined |= fields["message"] == "worker joined" && fields["name"] == "sleeper";
+    }
     master.finish();
     assert!(worker.wait().unwrap().success());
+    let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
+    assert_eq!(champion, reference);
+}
+
+#[test]
+fn a_killed_master_resumed_on_its_address_gets_its_workers_back() {
+    let config = scratch(
+        "cluster-master-loss.toml",
+        "generations = 3\nmax_population = 2\n[cmaes]\nmax_fevals = 800\n",
+    );
+    let reference = in_process_champion(&config, "reference-master-loss");
+    let out = out_dir("master-loss");
+    let address = format!("127.0.0.1:{}", eant_tests::chaos::free_port());
+    let url = format!("http://{address}");
+    let config = config.to_str().unwrap();
+    let out_str = out.to_str().unwrap();
+    let mut first = Master::spawn(&[
+        "run",
+        "--listen",
+        &address,
+        "--workers",
+        "0",
+        "--config",
+        config,
+        "--out",
+        out_str,
+    ]);
+    let mut workers = [start_worker(&url, "w1", &[]), start_worker(&url, "w2", &[])];
+    first.wait_for_checkpoint(1);
+    first.wait_for("job dispatched", None);
+    first.kill();
+    // The workers hold on, retrying, while no master answers.
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    for worker in &mut workers {
+        assert!(worker.try_wait().unwrap().is_none(), "a worker gave up");
+    }
+    let resumed = Master::spawn(&[
+        "run",
+        "--resume",
+        out_str,
+        "--listen",
+        &address,
+        "--workers",
+        "0",
+    ]);
+    let started = resumed.wait_for("run started", None);
+    assert_eq!(started["fields"]["resumed_at"], 1);
+    // The same worker processes join the new master.
+    let mut joined = std::collections::BTreeSet::new();
+    while joined.len() < 2 {
+        let event = resumed.wait_until("both workers joined", |f| f["message"] == "worker joined");
+        joined.insert(event["fields"]["name"].as_str().unwrap().to_string());
+    }
+    assert_eq!(joined, ["w1", "w2"].map(String::from).into());
+    resumed.finish();
+    for worker in &mut workers {
+        assert!(worker.wait().unwrap().success(), "a worker failed");
+    }
     let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
     assert_eq!(champion, reference);
 }
