@@ -82,6 +82,14 @@ fn run_id(config: &RunConfig) -> String {
 /// override must agree with the checkpoint's, key for key, or the resume is refused.
 fn resumed_config(args: &RunArgs, dir: &Path) -> Result<(RunConfig, Checkpoint)> {
     let path = dir.join(checkpoint::FILE_NAME);
+    if !path.exists() && dir.join("config.toml").exists() {
+        bail!(
+            "{} holds no checkpoint: its run stopped before generation 0 finished; \
+             start it again with --out {} --overwrite",
+            dir.display(),
+            dir.display()
+        );
+    }
     let saved = Checkpoint::load(&path)?;
     let asked = with_overrides(args, saved.config.clone())?;
     let differences = saved.config.differences(&asked);

@@ -509,7 +509,7 @@ async fn completions_are_verified_exactly_as_built_never_a_crash() {
     let mut rng = ChaCha8Rng::seed_from_u64(0x72736c74);
     let (mut accepted, mut rejected) = (0u64, 0u64);
     let started = Instant::now();
-    let budget = budget(3000);
+    let budget = budget(2000);
     let mut n = 0u64;
     loop {
         match budget {

@@ -259,5 +259,12 @@ fn untrustworthy_checkpoints_and_differing_settings_are_refused_without_a_change
         "the checkpoint's task has fingerprint 0000",
     );
     std::fs::remove_file(&checkpoint).unwrap();
-    refused(&run, &[], "cannot read");
+    refused(
+        &run,
+        &[],
+        "holds no checkpoint: its run stopped before generation 0",
+    );
+    let empty = out_dir("resume-nothing");
+    std::fs::create_dir_all(&empty).unwrap();
+    refused(&empty, &[], "cannot read");
 }

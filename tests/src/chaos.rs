@@ -33,6 +33,9 @@ pub struct Plan {
     pub out: PathBuf,
     /// Where `eant-master` and `eant-worker` are.
     pub bin_dir: PathBuf,
+    /// The longest the run may take: faults that come faster than jobs finish would
+    /// otherwise keep it going for ever.
+    pub deadline: Duration,
 }
 
 /// What happened, by the driver's count and by the master's log.
@@ -61,9 +64,21 @@ impl Report {
     }
 }
 
+/// A child process that is killed when dropped, so that a failing run (a panic) leaves
+/// no master or worker behind.
+#[derive(Debug)]
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// A master's JSON log events, and its raw lines copied to a log file.
 struct MasterProcess {
-    child: Child,
+    child: Proc,
     events: mpsc::Receiver<serde_json::Value>,
 }
 
@@ -101,10 +116,13 @@ fn start_master(plan: &Plan, port: u16, resume: bool, log: &Path) -> MasterProce
             }
         }
     });
-    MasterProcess { child, events }
+    MasterProcess {
+        child: Proc(child),
+        events,
+    }
 }
 
-fn start_worker(plan: &Plan, port: u16, index: usize, log: &Path) -> Child {
+fn start_worker(plan: &Plan, port: u16, index: usize, log: &Path) -> Proc {
     let file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -116,6 +134,7 @@ fn start_worker(plan: &Plan, port: u16, index: usize, log: &Path) -> Child {
         .stdout(Stdio::null())
         .stderr(file)
         .spawn()
+        .map(Proc)
         .expect("the worker starts")
 }
 
@@ -133,8 +152,8 @@ pub fn free_port() -> u16 {
 
 #[derive(Debug)]
 enum Slot {
-    Running(Child),
-    Paused(Child, Instant),
+    Running(Proc),
+    Paused(Proc, Instant),
     Dead(Instant),
 }
 
@@ -150,8 +169,10 @@ pub fn run(plan: &Plan) -> Report {
     let worker_log = |i: usize| logs.join(format!("worker-{i}.log"));
     let mut report = Report::default();
 
-    // The master kills: after distinct generations' checkpoints, inside the run.
-    let mut kill_after: Vec<u64> = (1..plan.generations.max(2) as u64).collect();
+    // The master kills: after distinct generations' checkpoints, never the last two, so
+    // that a whole generation is left to be killed in.
+    let last_kill = plan.generations.saturating_sub(2).max(1) as u64;
+    let mut kill_after: Vec<u64> = (1..=last_kill).collect();
     while kill_after.len() > plan.master_kills {
         kill_after.remove(rng.random_range(0..kill_after.len()));
     }
@@ -169,6 +190,12 @@ pub fn run(plan: &Plan) -> Report {
 
     loop {
         let now = Instant::now();
+        assert!(
+            now.duration_since(started) < plan.deadline,
+            "the run did not finish within {:?} ({report:?}); see {}",
+            plan.deadline,
+            logs.display()
+        );
         if let Some(running) = &mut master {
             for event in running.events.try_iter() {
                 let fields = &event["fields"];
@@ -191,7 +218,7 @@ pub fn run(plan: &Plan) -> Report {
                     _ => {}
                 }
             }
-            if let Some(status) = running.child.try_wait().expect("the master's status") {
+            if let Some(status) = running.child.0.try_wait().expect("the master's status") {
                 assert!(
                     status.success(),
                     "the master failed by itself ({status}); see {}",
@@ -201,8 +228,8 @@ pub fn run(plan: &Plan) -> Report {
             }
             if master_kill_at.is_some_and(|at| now >= at) {
                 master_kill_at = None;
-                running.child.kill().expect("SIGKILL the master");
-                running.child.wait().expect("reap the master");
+                running.child.0.kill().expect("SIGKILL the master");
+                running.child.0.wait().expect("reap the master");
                 master = None;
                 *report
                     .faults
@@ -223,7 +250,7 @@ pub fn run(plan: &Plan) -> Report {
                     *slot = Slot::Running(start_worker(plan, port, i, &worker_log(i)));
                 }
                 Slot::Paused(child, until) if now >= *until => {
-                    signal(child.id(), "-CONT");
+                    signal(child.0.id(), "-CONT");
                     let Slot::Paused(child, _) = std::mem::replace(slot, Slot::Dead(now)) else {
                         unreachable!()
                     };
@@ -231,7 +258,7 @@ pub fn run(plan: &Plan) -> Report {
                 }
                 Slot::Running(child) => {
                     // A worker that exits by itself (its master gone for good) comes back.
-                    if let Ok(Some(_)) = child.try_wait() {
+                    if let Ok(Some(_)) = child.0.try_wait() {
                         *slot = Slot::Dead(now + ttl);
                     }
                 }
@@ -244,8 +271,8 @@ pub fn run(plan: &Plan) -> Report {
             let kill = rng.random_bool(0.6);
             if let Slot::Running(child) = &mut workers[victim] {
                 if kill {
-                    child.kill().expect("SIGKILL a worker");
-                    child.wait().expect("reap a worker");
+                    child.0.kill().expect("SIGKILL a worker");
+                    child.0.wait().expect("reap a worker");
                     let back = now + ttl.mul_f64(rng.random_range(0.0..2.0));
                     workers[victim] = Slot::Dead(back);
                     *report
@@ -253,7 +280,7 @@ pub fn run(plan: &Plan) -> Report {
                         .entry("worker killed, then restarted")
                         .or_default() += 1;
                 } else {
-                    signal(child.id(), "-STOP");
+                    signal(child.0.id(), "-STOP");
                     let until = now + ttl.mul_f64(rng.random_range(1.2..3.0));
                     let Slot::Running(child) =
                         std::mem::replace(&mut workers[victim], Slot::Dead(now))
@@ -277,16 +304,14 @@ pub fn run(plan: &Plan) -> Report {
         let child = match slot {
             Slot::Running(child) => child,
             Slot::Paused(child, _) => {
-                signal(child.id(), "-CONT");
+                signal(child.0.id(), "-CONT");
                 child
             }
             Slot::Dead(_) => continue,
         };
-        while Instant::now() < deadline && matches!(child.try_wait(), Ok(None)) {
+        while Instant::now() < deadline && matches!(child.0.try_wait(), Ok(None)) {
             std::thread::sleep(Duration::from_millis(50));
         }
-        let _ = child.kill();
-        let _ = child.wait();
     }
     report.seconds = started.elapsed().as_secs_f64();
     report

@@ -168,12 +168,37 @@ impl Drop for Master {
     }
 }
 
-pub fn start_worker(address: &str, name: &str, extra: &[&str]) -> Child {
+/// A worker process, killed when dropped: workers wait for a lost master for ever, so a
+/// failed test must not leave one behind.
+pub struct Worker(Child);
+
+impl std::ops::Deref for Worker {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Worker {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+pub fn start_worker(address: &str, name: &str, extra: &[&str]) -> Worker {
     Command::new(worker_binary())
         .args(["--master", address, "--threads", "1", "--name", name])
         .args(extra)
         .stderr(Stdio::null())
         .spawn()
+        .map(Worker)
         .expect("the worker starts")
 }
 

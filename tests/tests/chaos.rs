@@ -27,6 +27,7 @@ fn a_run_under_worker_and_master_faults_finds_the_undisturbed_champion() {
         generations: 4,
         out: scratch_dir.join("chaos-run"),
         bin_dir,
+        deadline: Duration::from_secs(600),
     };
     let report = chaos::run(&plan);
     println!("{report:?}");

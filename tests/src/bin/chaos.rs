@@ -19,8 +19,9 @@ struct Args {
     seed: u64,
     #[arg(long, default_value_t = 3)]
     workers: usize,
-    /// Mean seconds between two worker faults.
-    #[arg(long, default_value_t = 4.0)]
+    /// Mean seconds between two worker faults (keep it above a job's length, or jobs
+    /// rarely finish).
+    #[arg(long, default_value_t = 8.0)]
     fault_interval: f64,
     #[arg(long, default_value_t = 2000)]
     lease_ttl_ms: u64,
@@ -31,8 +32,11 @@ struct Args {
     #[arg(long, default_value_t = 6)]
     generations: u32,
     /// CMA-ES evaluations per optimisation.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = 8000)]
     max_fevals: u64,
+    /// The longest one round may take, in minutes.
+    #[arg(long, default_value_t = 20.0)]
+    round_minutes: f64,
     #[arg(long, default_value = "chaos-run")]
     out: PathBuf,
 }
@@ -67,6 +71,7 @@ fn main() {
             generations: args.generations,
             out: args.out.join(format!("round-{rounds}")),
             bin_dir: bin_dir.clone(),
+            deadline: Duration::from_secs_f64(args.round_minutes * 60.0),
         };
         let report = chaos::run(&plan);
         let same = chaos::outcome(&plan.out) == reference;
