@@ -211,30 +211,46 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         slots: slots as u32,
         task_fingerprint,
     };
-    let reply = rpc
-        .register(register(String::new()))
-        .await
-        .map_err(|status| {
-            // A plaintext client talking to a TLS listener sees only a transport error
-            // (which one depends on timing), never a reply of the master's.
-            let from_transport = matches!(
-                status.code(),
-                tonic::Code::Internal
-                    | tonic::Code::Unknown
-                    | tonic::Code::Unavailable
-                    | tonic::Code::Cancelled
-            );
-            let hint = if options.master.starts_with("http://") && from_transport {
-                " (if the master uses TLS, connect with https:// and --tls-ca)"
-            } else {
-                ""
-            };
-            anyhow::anyhow!(
-                "registering with the master at {}{hint}: {status}",
-                options.master
-            )
-        })?
-        .into_inner();
+    // A master that goes away between the connection and the registration (killed,
+    // restarting) is waited for a few seconds; a transport error that persists is most
+    // likely plaintext spoken to a TLS listener, and is reported as such without making
+    // the person wait long. (Once registered, a worker waits for its master for ever.)
+    let mut backoff = Backoff::new(&options.name);
+    let give_up = tokio::time::Instant::now() + Duration::from_secs(5);
+    let reply = loop {
+        let status = tokio::select! {
+            reply = rpc.register(register(String::new())) => match reply {
+                Ok(reply) => break reply.into_inner(),
+                Err(status) => status,
+            },
+            () = &mut shutdown => return Ok(()),
+        };
+        if is_transient(&status) && tokio::time::Instant::now() < give_up {
+            let wait = backoff.next();
+            tracing::warn!(error = %status, retry_in_ms = wait.as_millis() as u64, "registering: master unavailable");
+            tokio::time::sleep(wait).await;
+            continue;
+        }
+        // A plaintext client talking to a TLS listener sees only a transport error
+        // (which one depends on timing), never a reply of the master's.
+        let from_transport = matches!(
+            status.code(),
+            tonic::Code::Internal
+                | tonic::Code::Unknown
+                | tonic::Code::Unavailable
+                | tonic::Code::Cancelled
+        );
+        let hint = if options.master.starts_with("http://") && from_transport {
+            " (if the master uses TLS, connect with https:// and --tls-ca)"
+        } else {
+            ""
+        };
+        bail!(
+            "registering with the master at {}{hint}: {status}",
+            options.master
+        );
+    };
+    backoff.reset();
     // The id changes if the master drops this worker as lost and it registers again.
     let id = Arc::new(AtomicU64::new(reply.worker_id));
     let worker_id = reply.worker_id;
@@ -325,7 +341,6 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     };
 
     let free = Arc::new(Semaphore::new(slots));
-    let mut backoff = Backoff::new(&options.name);
     let threads_per_job = (options.threads / slots).max(1);
     loop {
         let worker_id = id.load(Ordering::Relaxed);
