@@ -203,7 +203,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         () = &mut shutdown => return Ok(()),
     };
     let token = Bearer::new(options.token.as_deref()).map_err(anyhow::Error::msg)?;
-    let mut rpc = client(channel, token);
+    let mut rpc = client(channel, token.clone());
     let slots = options.slots.max(1);
     let register = |task_fingerprint: String| v1::RegisterRequest {
         protocol_version: PROTOCOL_VERSION,
@@ -212,11 +212,10 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         task_fingerprint,
     };
     // A master that goes away between the connection and the registration (killed,
-    // restarting) is waited for a few seconds; a transport error that persists is most
-    // likely plaintext spoken to a TLS listener, and is reported as such without making
-    // the person wait long. (Once registered, a worker waits for its master for ever.)
-    let mut backoff = Backoff::new(&options.name);
-    let give_up = tokio::time::Instant::now() + Duration::from_secs(5);
+    // restarting) is waited for: connecting again retries while the address refuses. A
+    // transport error that comes back on a fresh connection is most likely plaintext
+    // spoken to a TLS listener, and is reported as such at once.
+    let mut fresh_connections = 0;
     let reply = loop {
         let status = tokio::select! {
             reply = rpc.register(register(String::new())) => match reply {
@@ -225,10 +224,14 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
             },
             () = &mut shutdown => return Ok(()),
         };
-        if is_transient(&status) && tokio::time::Instant::now() < give_up {
-            let wait = backoff.next();
-            tracing::warn!(error = %status, retry_in_ms = wait.as_millis() as u64, "registering: master unavailable");
-            tokio::time::sleep(wait).await;
+        if is_transient(&status) && fresh_connections < 2 {
+            fresh_connections += 1;
+            tracing::warn!(error = %status, "registering failed; connecting again");
+            let channel = tokio::select! {
+                channel = connect(&options.master, options.tls.as_ref()) => channel?,
+                () = &mut shutdown => return Ok(()),
+            };
+            rpc = client(channel, token.clone());
             continue;
         }
         // A plaintext client talking to a TLS listener sees only a transport error
@@ -250,7 +253,6 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
             options.master
         );
     };
-    backoff.reset();
     // The id changes if the master drops this worker as lost and it registers again.
     let id = Arc::new(AtomicU64::new(reply.worker_id));
     let worker_id = reply.worker_id;
@@ -341,6 +343,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     };
 
     let free = Arc::new(Semaphore::new(slots));
+    let mut backoff = Backoff::new(&options.name);
     let threads_per_job = (options.threads / slots).max(1);
     loop {
         let worker_id = id.load(Ordering::Relaxed);
