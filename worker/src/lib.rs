@@ -23,6 +23,10 @@ use tokio::sync::{Semaphore, mpsc};
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Channel;
 
+mod retry;
+
+use retry::{Backoff, is_transient};
+
 /// The largest message either side accepts (design section 6).
 pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
 
@@ -108,55 +112,6 @@ fn error_chain(err: &(dyn std::error::Error + 'static)) -> String {
         source = err.source();
     }
     text
-}
-
-/// Waits between retries while the master is away: doubling from 100 ms to 10 s, each
-/// wait spread by ±25 % (from a stream seeded by the worker's name, not the clock) so
-/// that workers which lost the same master do not come back in lock-step.
-struct Backoff {
-    delay: Duration,
-    jitter: u64,
-}
-
-impl Backoff {
-    const FIRST: Duration = Duration::from_millis(100);
-    const CAP: Duration = Duration::from_secs(10);
-
-    fn new(name: &str) -> Self {
-        let seed = eant_common::task::Fingerprint::default().str(name).value();
-        Backoff {
-            delay: Self::FIRST,
-            jitter: seed | 1,
-        }
-    }
-
-    fn reset(&mut self) {
-        self.delay = Self::FIRST;
-    }
-
-    /// The next wait, and the one after it doubled.
-    fn next(&mut self) -> Duration {
-        self.jitter ^= self.jitter << 13;
-        self.jitter ^= self.jitter >> 7;
-        self.jitter ^= self.jitter << 17;
-        let spread = 0.75 + 0.5 * (self.jitter >> 11) as f64 / (1u64 << 53) as f64;
-        let wait = self.delay.mul_f64(spread);
-        self.delay = (self.delay * 2).min(Self::CAP);
-        wait
-    }
-}
-
-/// Errors that say the master (or the path to it) is away for now, not that it refuses.
-fn is_transient(status: &tonic::Status) -> bool {
-    matches!(
-        status.code(),
-        tonic::Code::Unavailable
-            | tonic::Code::Unknown
-            | tonic::Code::Cancelled
-            | tonic::Code::DeadlineExceeded
-            | tonic::Code::Internal
-            | tonic::Code::ResourceExhausted
-    )
 }
 
 type Client = CoordinatorClient<InterceptedService<Channel, Bearer>>;

@@ -1,0 +1,249 @@
+//! A run's outputs on disk (design section 7): `config.toml`, one line of
+//! `generations.jsonl` per generation with each champion's error on both pose sets,
+//! `champion.json`, and the `checkpoint.json` a resumed run continues from.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use eant_common::config::RunConfig;
+use eant_common::driver::{ReportError, Reporter};
+use eant_common::explore::{GenerationReport, Snapshot};
+use eant_common::select::Individual;
+use eant_common::servo::ServoTask;
+use eant_common::task::Task;
+
+use crate::checkpoint::{self, Checkpoint};
+
+/// Writes a run's outputs to a directory, and its progress to the terminal and the log.
+pub struct FileReporter {
+    dir: PathBuf,
+    generations: std::fs::File,
+    progress: bool,
+    run_id: String,
+    task_fingerprint: String,
+    /// The fitness poses scored as the paper does (no margin): each champion's e.
+    fitted: ServoTask,
+    /// The pose set the run is not fitted to: each champion's generalisation.
+    heldout: ServoTask,
+    /// The last champion's e on the fitness and the held-out poses.
+    pub(crate) last: Option<(f64, f64)>,
+    /// The effective configuration, once the run has started.
+    config: Option<RunConfig>,
+    /// Every line of `generations.jsonl`, for the checkpoint.
+    history: Vec<serde_json::Value>,
+    /// Seconds the run had spent before this process took it over (0 unless resumed).
+    wall_offset: f64,
+    wall_seconds: f64,
+}
+
+impl FileReporter {
+    /// Refuses a directory that holds another run's results unless `overwrite`.
+    pub fn create(dir: &Path, overwrite: bool, run_id: String, task: &ServoTask) -> Result<Self> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
+        let log = dir.join("generations.jsonl");
+        if log.exists() && !overwrite {
+            bail!(
+                "{} already holds a run's results; choose another --out, pass --overwrite, \
+                 or continue it with --resume {}",
+                dir.display(),
+                dir.display()
+            );
+        }
+        // An overwritten run's checkpoint must not be resumed as this run's.
+        let old_checkpoint = dir.join(checkpoint::FILE_NAME);
+        if old_checkpoint.exists() {
+            std::fs::remove_file(&old_checkpoint)
+                .with_context(|| format!("cannot remove {}", old_checkpoint.display()))?;
+        }
+        let generations = std::fs::File::create(&log)
+            .with_context(|| format!("cannot create {}", log.display()))?;
+        Ok(FileReporter::new(dir, generations, run_id, task))
+    }
+
+    /// Takes over a checkpointed run's directory: `generations.jsonl` and `champion.json`
+    /// are put back as they were at the checkpoint (a crash may have left a generation's
+    /// line past it), then the run appends to them.
+    pub fn resume(dir: &Path, saved: &Checkpoint, task: &ServoTask) -> Result<Self> {
+        let log = dir.join("generations.jsonl");
+        let lines: String = saved
+            .history
+            .iter()
+            .map(|line| format!("{line}\n"))
+            .collect();
+        checkpoint::write_durably(&log, lines.as_bytes())
+            .with_context(|| format!("cannot rewrite {}", log.display()))?;
+        if let Some(champion) = saved.snapshot.population.first() {
+            let path = dir.join("champion.json");
+            write_atomically(&path, &champion.genome.to_json())
+                .with_context(|| format!("cannot rewrite {}", path.display()))?;
+        }
+        let generations = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&log)
+            .with_context(|| format!("cannot open {}", log.display()))?;
+        let mut reporter = FileReporter::new(dir, generations, saved.run_id.clone(), task);
+        reporter.history = saved.history.clone();
+        reporter.wall_offset = saved.wall_seconds;
+        reporter.wall_seconds = saved.wall_seconds;
+        reporter.last = saved.history.last().and_then(|line| {
+            Some((
+                line.get("champion_error")?.as_f64()?,
+                line.get("champion_heldout_error")?.as_f64()?,
+            ))
+        });
+        Ok(reporter)
+    }
+
+    fn new(dir: &Path, generations: std::fs::File, run_id: String, task: &ServoTask) -> Self {
+        let fitness_set = task.set();
+        FileReporter {
+            dir: dir.to_path_buf(),
+            generations,
+            progress: std::io::stderr().is_terminal(),
+            run_id,
+            task_fingerprint: task.fingerprint(),
+            fitted: ServoTask::new(fitness_set),
+            heldout: ServoTask::new(fitness_set.held_out()),
+            last: None,
+            config: None,
+            history: Vec::new(),
+            wall_offset: 0.0,
+            wall_seconds: 0.0,
+        }
+    }
+
+    /// Where a run's outputs are, and how its champion generalises, for the person who
+    /// started it.
+    pub(crate) fn summary(&self, figure: bool) -> String {
+        let mut text = format!(
+            "results in {}: config.toml, generations.jsonl, champion.json, checkpoint.json{}",
+            self.dir.display(),
+            if figure { ", fitness.svg" } else { "" }
+        );
+        if let Some((error, heldout)) = self.last {
+            let test_poses = self.fitted.starts().len() as f64;
+            let heldout_poses = self.heldout.starts().len() as f64;
+            text = format!(
+                "champion: e = {error:.2} on the {test_poses} fitness poses ({:.3} a pose), \
+                 {heldout:.2} on the {heldout_poses} held-out poses ({:.3} a pose)\n{text}",
+                error / test_poses,
+                heldout / heldout_poses,
+            );
+        }
+        text
+    }
+
+    pub(crate) fn clear_progress(&self) {
+        if self.progress {
+            eprint!("\r\x1b[2K");
+        }
+    }
+}
+
+/// Writes `contents` to `path` through a temporary file and a rename, so that a reader
+/// (or a crash) never sees half a file.
+fn write_atomically(path: &Path, contents: &str) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, contents)?;
+    std::fs::rename(&tmp, path)
+}
+
+fn report_error(what: &Path, err: impl std::fmt::Display) -> ReportError {
+    ReportError(format!("{}: {err}", what.display()))
+}
+
+impl Reporter for FileReporter {
+    fn start(&mut self, config: &RunConfig) -> Result<(), ReportError> {
+        self.config = Some(config.clone());
+        let path = self.dir.join("config.toml");
+        write_atomically(&path, &config.to_toml()).map_err(|e| report_error(&path, e))
+    }
+
+    fn job_done(&mut self, generation: u32, done: usize, total: usize) {
+        if self.progress {
+            const WIDTH: usize = 30;
+            let filled = WIDTH * done / total.max(1);
+            eprint!(
+                "\r\x1b[2Kgeneration {generation} [{}{}] {done}/{total} jobs",
+                "#".repeat(filled),
+                " ".repeat(WIDTH - filled)
+            );
+        }
+    }
+
+    fn generation(
+        &mut self,
+        report: &GenerationReport,
+        wall_seconds: f64,
+        champion: &Individual,
+    ) -> Result<(), ReportError> {
+        self.clear_progress();
+        let wall_seconds = self.wall_offset + wall_seconds;
+        self.wall_seconds = wall_seconds;
+        let score = |task: &ServoTask, poses: &str| {
+            task.evaluate_genome(&champion.genome)
+                .map(|eval| eval.error)
+                .map_err(|e| ReportError(format!("the champion on the {poses} poses: {e}")))
+        };
+        // With a margin, best_error is the stricter objective; champion_error is e.
+        let error = score(&self.fitted, "fitness")?;
+        let heldout = score(&self.heldout, "held-out")?;
+        self.last = Some((error, heldout));
+        let mut line = serde_json::to_value(report).map_err(|e| ReportError(e.to_string()))?;
+        line["champion_error"] = serde_json::json!(error);
+        line["champion_heldout_error"] = serde_json::json!(heldout);
+        line["wall_seconds"] = serde_json::json!((wall_seconds * 1000.0).round() / 1000.0);
+        let path = self.dir.join("generations.jsonl");
+        writeln!(self.generations, "{line}")
+            .and_then(|()| self.generations.flush())
+            .map_err(|e| report_error(&path, e))?;
+        self.history.push(line);
+        let champion_path = self.dir.join("champion.json");
+        write_atomically(&champion_path, &champion.genome.to_json())
+            .map_err(|e| report_error(&champion_path, e))?;
+        tracing::info!(
+            run_id = self.run_id,
+            generation = report.generation,
+            best_error = report.best_error,
+            median_error = report.median_error,
+            best_id = report.best_id,
+            best_neurons = report.best_neurons,
+            best_weights = report.best_weights,
+            population = report.population,
+            jobs = report.jobs,
+            generation_fevals = report.generation_fevals,
+            fevals = report.fevals,
+            champion_error = error,
+            champion_heldout_error = heldout,
+            wall_seconds,
+            "generation finished"
+        );
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, snapshot: &Snapshot) -> Result<(), ReportError> {
+        let config = self
+            .config
+            .clone()
+            .ok_or_else(|| ReportError("a checkpoint before the run started".into()))?;
+        let saved = Checkpoint {
+            run_id: self.run_id.clone(),
+            task_fingerprint: self.task_fingerprint.clone(),
+            config,
+            snapshot: snapshot.clone(),
+            wall_seconds: self.wall_seconds,
+            history: self.history.clone(),
+        };
+        saved
+            .save(&self.dir.join(checkpoint::FILE_NAME))
+            .map_err(|e| ReportError(e.to_string()))?;
+        tracing::debug!(
+            run_id = self.run_id,
+            generation = snapshot.generation,
+            "checkpoint written"
+        );
+        Ok(())
+    }
+}
