@@ -33,6 +33,15 @@ enum Budget {
     Time(Duration),
 }
 
+impl Budget {
+    fn spent(&self, inputs: u64, started: Instant) -> bool {
+        match *self {
+            Budget::Inputs(max) => inputs >= max,
+            Budget::Time(max) => started.elapsed() >= max,
+        }
+    }
+}
+
 fn budget(ci_inputs: u64) -> Budget {
     match std::env::var("EANT_FUZZ_SECONDS")
         .ok()
@@ -47,12 +56,7 @@ fn budget(ci_inputs: u64) -> Budget {
 fn drive(name: &str, budget: Budget, mut one: impl FnMut(u64)) -> u64 {
     let started = Instant::now();
     let mut n = 0;
-    loop {
-        match budget {
-            Budget::Inputs(max) if n >= max => break,
-            Budget::Time(max) if started.elapsed() >= max => break,
-            _ => {}
-        }
+    while !budget.spent(n, started) {
         one(n);
         n += 1;
     }
@@ -511,12 +515,7 @@ async fn completions_are_verified_exactly_as_built_never_a_crash() {
     let started = Instant::now();
     let budget = budget(2000);
     let mut n = 0u64;
-    loop {
-        match budget {
-            Budget::Inputs(max) if n >= max => break,
-            Budget::Time(max) if started.elapsed() >= max => break,
-            _ => {}
-        }
+    while !budget.spent(n, started) {
         let mut leased = service
             .next_job(Request::new(v1::NextJobRequest {
                 worker_id: worker.worker_id,

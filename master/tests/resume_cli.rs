@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use eant_tests::cluster::{Master, out_dir};
-use eant_tests::{master, scratch};
+use eant_tests::{generations_without_time, master, scratch};
 
 /// Four generations whose jobs take long enough that a kill lands inside one.
 const RUN: &str = "generations = 4\nmax_population = 3\n[cmaes]\nmax_fevals = 450\n";
@@ -31,19 +31,6 @@ fn resume(dir: &Path, extra: &[&str]) -> std::process::Output {
     args.extend(["--listen", "127.0.0.1:0", "--log-format", "json"]);
     args.extend(extra);
     master(&args)
-}
-
-/// generations.jsonl without its wall-clock field.
-fn generations_without_time(dir: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(dir.join("generations.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|line| {
-            let mut value: serde_json::Value = serde_json::from_str(line).unwrap();
-            value.as_object_mut().unwrap().remove("wall_seconds");
-            value
-        })
-        .collect()
 }
 
 /// The checkpoint's state without its clock.

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use eant_tests::{master, scratch};
+use eant_tests::{generations_without_time, master, scratch};
 
 /// A small, fast run: three generations, tiny budgets.
 const SMALL: &str = "generations = 3\nmax_population = 3\n[cmaes]\nmax_fevals = 120\n";
@@ -95,20 +95,6 @@ fn run_config(name: &str, toml: &str, threads: &str, extra: &[&str]) -> PathBuf 
         }
     }
     out
-}
-
-/// generations.jsonl without its wall-clock field.
-fn generations_without_time(dir: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(dir.join("generations.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|line| {
-            let mut value: serde_json::Value = serde_json::from_str(line).unwrap();
-            assert!(value["wall_seconds"].as_f64().unwrap() >= 0.0);
-            value.as_object_mut().unwrap().remove("wall_seconds");
-            value
-        })
-        .collect()
 }
 
 #[test]

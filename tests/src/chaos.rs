@@ -320,15 +320,7 @@ pub fn run(plan: &Plan) -> Report {
 /// The run's champion and its generations without their clock: what must not change.
 pub fn outcome(dir: &Path) -> (String, Vec<serde_json::Value>) {
     let champion = std::fs::read_to_string(dir.join("champion.json")).expect("champion.json");
-    let generations = std::fs::read_to_string(dir.join("generations.jsonl"))
-        .expect("generations.jsonl")
-        .lines()
-        .map(|line| {
-            let mut value: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
-            value.as_object_mut().unwrap().remove("wall_seconds");
-            value
-        })
-        .collect();
+    let generations = crate::generations_without_time(dir);
     (champion, generations)
 }
 

@@ -69,19 +69,9 @@ impl Master {
 
     /// Waits for an event with this message (and, if given, this field value).
     pub fn wait_for(&self, message: &str, field: Option<(&str, &str)>) -> serde_json::Value {
-        let deadline = Instant::now() + Duration::from_secs(120);
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            let event = self
-                .events
-                .recv_timeout(left)
-                .unwrap_or_else(|_| panic!("no {message:?} event from the master"));
-            let fields = &event["fields"];
-            let matches = fields["message"] == message && field.is_none_or(|(k, v)| fields[k] == v);
-            if matches {
-                return event;
-            }
-        }
+        self.wait_until(&format!("{message:?}"), |fields| {
+            fields["message"] == message && field.is_none_or(|(k, v)| fields[k] == v)
+        })
     }
 
     /// Waits for an event whose fields satisfy `wanted`.

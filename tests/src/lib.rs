@@ -42,3 +42,19 @@ pub fn scratch(name: &str, contents: &str) -> PathBuf {
     std::fs::write(&path, contents).expect("write");
     path
 }
+
+/// A run directory's `generations.jsonl`, each line without its wall-clock field (which
+/// must be a time ≥ 0): what two runs of the same settings must agree on.
+pub fn generations_without_time(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("generations.jsonl"))
+        .expect("generations.jsonl")
+        .lines()
+        .map(|line| {
+            let mut value: serde_json::Value =
+                serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"));
+            assert!(value["wall_seconds"].as_f64().unwrap() >= 0.0, "{line}");
+            value.as_object_mut().unwrap().remove("wall_seconds");
+            value
+        })
+        .collect()
+}
