@@ -34,6 +34,10 @@ impl Coordinator for CoordinatorService {
         request: Request<v1::RegisterRequest>,
     ) -> Result<Response<v1::RegisterReply>, Status> {
         let hub = &self.hub;
+        // Where the worker connects from: across machines, the host to look at.
+        let peer = request
+            .remote_addr()
+            .map_or_else(|| "unknown".to_string(), |a| a.to_string());
         let r = request.into_inner();
         if r.protocol_version != PROTOCOL_VERSION {
             tracing::warn!(run_id = %hub.run_id, name = %r.worker_name, version = r.protocol_version, "worker refused: protocol version");
@@ -73,7 +77,7 @@ impl Coordinator for CoordinatorService {
             },
         );
         drop(state);
-        tracing::info!(run_id = %hub.run_id, worker = id, name = %r.worker_name, slots = r.slots, "worker joined");
+        tracing::info!(run_id = %hub.run_id, worker = id, name = %r.worker_name, slots = r.slots, %peer, "worker joined");
         Ok(Response::new(v1::RegisterReply {
             worker_id: id,
             run_id: hub.run_id.clone(),

@@ -91,6 +91,11 @@ enum Command {
         /// its outputs stay there. Settings given with it must match the checkpoint's.
         #[arg(long, conflicts_with_all = ["overwrite", "out"])]
         resume: Option<PathBuf>,
+        /// Resume the run in --out if it holds a checkpoint, or start it there if not: one
+        /// command a service manager can restart at any point (settings must match, as
+        /// for --resume).
+        #[arg(long = "continue", conflicts_with_all = ["overwrite", "resume"])]
+        continue_run: bool,
         /// Threads for the optimisations (default: every core).
         #[arg(long)]
         threads: Option<usize>,
@@ -239,6 +244,7 @@ fn run(cli: Cli) -> Result<()> {
             out,
             overwrite,
             resume,
+            continue_run,
             threads,
             workers,
             listen,
@@ -272,6 +278,7 @@ fn run(cli: Cli) -> Result<()> {
                 out,
                 overwrite,
                 resume,
+                continue_run,
                 threads,
                 listen,
                 workers,

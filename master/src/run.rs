@@ -26,6 +26,8 @@ pub struct RunArgs {
     pub overwrite: bool,
     /// Continue the run whose checkpoint is in this directory (its outputs stay there).
     pub resume: Option<PathBuf>,
+    /// Resume `out` if it holds a checkpoint, start a run there otherwise.
+    pub continue_run: bool,
     pub threads: usize,
     /// Where the master listens (loopback by default).
     pub listen: std::net::SocketAddr,
@@ -107,15 +109,58 @@ fn resumed_config(args: &RunArgs, dir: &Path) -> Result<(RunConfig, Checkpoint)>
     Ok((asked, saved))
 }
 
+/// What `run` does with its directory: continue a checkpoint, or start anew (replacing
+/// what is there only if that is safe or asked for).
+enum Start<'a> {
+    Resume(&'a Path),
+    New { overwrite: bool },
+}
+
+/// `--continue` resumes a checkpoint; without one it starts anew, over the directory of a
+/// run that stopped before its first generation finished (no result is lost), but never
+/// over generations it cannot continue.
+fn start<'a>(args: &'a RunArgs) -> Result<Start<'a>> {
+    if let Some(dir) = &args.resume {
+        return Ok(Start::Resume(dir));
+    }
+    if !args.continue_run {
+        return Ok(Start::New {
+            overwrite: args.overwrite,
+        });
+    }
+    if args.out.join(checkpoint::FILE_NAME).exists() {
+        return Ok(Start::Resume(&args.out));
+    }
+    let log = args.out.join("generations.jsonl");
+    match std::fs::read_to_string(&log) {
+        Ok(lines) if !lines.trim().is_empty() => bail!(
+            "{} holds generations but no {}: --continue cannot resume it and will not \
+             replace it; choose another --out, or pass --overwrite without --continue",
+            args.out.display(),
+            checkpoint::FILE_NAME
+        ),
+        Ok(_) => {
+            tracing::warn!(out = %args.out.display(),
+                "no generation had finished before the last stop: starting the run anew");
+            Ok(Start::New { overwrite: true })
+        }
+        Err(_) => Ok(Start::New { overwrite: false }),
+    }
+}
+
 pub fn run(args: &RunArgs) -> Result<()> {
-    let (config, saved) = match &args.resume {
-        Some(dir) => {
+    let start = start(args)?;
+    let (config, saved) = match start {
+        Start::Resume(dir) => {
             let (config, saved) = resumed_config(args, dir)?;
             (config, Some(saved))
         }
-        None => (effective_config(args)?, None),
+        Start::New { .. } => (effective_config(args)?, None),
     };
-    let out = args.resume.as_ref().unwrap_or(&args.out);
+    let out = match start {
+        Start::Resume(dir) => dir,
+        Start::New { .. } => &args.out,
+    };
     let task = ServoTask::with_margin(config.fitness_set, config.fitness_margin)?;
     let initial = Genome::minimal(task.inputs(), task.outputs())?;
     let exploration = match &saved {
@@ -150,7 +195,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
         ),
         None => {
             let run_id = run_id(&config);
-            let reporter = FileReporter::create(out, args.overwrite, run_id.clone(), &task)?;
+            let overwrite = matches!(start, Start::New { overwrite: true });
+            let reporter = FileReporter::create(out, overwrite, run_id.clone(), &task)?;
             (run_id, reporter)
         }
     };

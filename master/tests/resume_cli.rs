@@ -255,3 +255,78 @@ fn untrustworthy_checkpoints_and_differing_settings_are_refused_without_a_change
     std::fs::create_dir_all(&empty).unwrap();
     refused(&empty, &[], "cannot read");
 }
+
+/// `run --continue --out DIR`, the one command a container or a service unit restarts.
+fn continued(config: &Path, out: &Path) -> std::process::Output {
+    master(&[
+        "run",
+        "--continue",
+        "--in-process",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--log-format",
+        "json",
+    ])
+}
+
+#[test]
+fn continue_starts_a_run_resumes_it_after_a_kill_and_never_replaces_results() {
+    let config = scratch("resume-continue.toml", RUN);
+    let reference = run_to_end("continue-reference", &config, &["--in-process"]);
+    let out = out_dir("continue");
+    // A first start that died before generation 0 finished left an empty log.
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("config.toml"), "").unwrap();
+    std::fs::write(out.join("generations.jsonl"), "").unwrap();
+    let mut first = Master::spawn(&[
+        "run",
+        "--continue",
+        "--in-process",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    first.wait_for(
+        "no generation had finished before the last stop: starting the run anew",
+        None,
+    );
+    first.wait_for_checkpoint(2);
+    first.kill();
+    let again = continued(&config, &out);
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success(), "{stderr}");
+    assert!(stderr.contains("\"resumed_at\":"), "it resumed: {stderr}");
+    assert_eq!(
+        generations_without_time(&out),
+        generations_without_time(&reference)
+    );
+    assert_eq!(checkpoint_state(&out), checkpoint_state(&reference));
+    // A finished run continued is left as it is.
+    let before = files(&out);
+    let finished = continued(&config, &out);
+    assert!(finished.status.success());
+    assert_eq!(files(&out)["champion.json"], before["champion.json"]);
+    assert_eq!(
+        generations_without_time(&out),
+        generations_without_time(&reference)
+    );
+    // Generations without a checkpoint (a run from before checkpoints, or a deleted
+    // one) cannot be continued and are not replaced.
+    std::fs::remove_file(out.join("checkpoint.json")).unwrap();
+    let before = files(&out);
+    let refused = continued(&config, &out);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(
+        stderr.contains("holds generations but no checkpoint.json"),
+        "{stderr}"
+    );
+    assert_eq!(files(&out), before);
+    // --continue with --resume or --overwrite is a contradiction.
+    let both = master(&["run", "--continue", "--overwrite", "--out", "x"]);
+    assert!(!both.status.success());
+    assert!(String::from_utf8_lossy(&both.stderr).contains("cannot be used with"));
+}

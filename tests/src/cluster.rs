@@ -45,8 +45,15 @@ impl Master {
 
     /// `eant-master` with `args` as they are (plus JSON logs), followed event by event.
     pub fn spawn(args: &[&str]) -> Master {
-        let mut child = Command::new(binary("eant-master"))
-            .args(args)
+        let mut command = Command::new(binary("eant-master"));
+        command.args(args);
+        Master::follow(command)
+    }
+
+    /// Runs `command` (an `eant-master` one, however it is wrapped) with JSON logs, and
+    /// follows its events.
+    pub fn follow(mut command: Command) -> Master {
+        let mut child = command
             .args(["--log-format", "json"])
             // Job events are debug-level; the tests follow them.
             .env("RUST_LOG", JOB_EVENTS)
@@ -183,13 +190,22 @@ impl Drop for Worker {
 }
 
 pub fn start_worker(address: &str, name: &str, extra: &[&str]) -> Worker {
-    Command::new(worker_binary())
-        .args(["--master", address, "--threads", "1", "--name", name])
-        .args(extra)
-        .stderr(Stdio::null())
-        .spawn()
-        .map(Worker)
-        .expect("the worker starts")
+    let mut command = Command::new(worker_binary());
+    command.args(extra);
+    Worker::start(command, address, name)
+}
+
+impl Worker {
+    /// Runs `command` (an `eant-worker` one, however it is wrapped) on one thread
+    /// against the master at `address`.
+    pub fn start(mut command: Command, address: &str, name: &str) -> Worker {
+        command
+            .args(["--master", address, "--threads", "1", "--name", name])
+            .stderr(Stdio::null())
+            .spawn()
+            .map(Worker)
+            .expect("the worker starts")
+    }
 }
 
 pub fn in_process_champion(config: &Path, name: &str) -> String {

@@ -1,9 +1,11 @@
 //! Integration tests live in `tests/`; this library holds their shared helpers: the
 //! workspace's built binaries, scratch files, (`cluster`) real master and worker
-//! processes on loopback, and (`chaos`) the fault-injection driver with its binary.
+//! processes on loopback, (`netns`) hosts of a private network in namespaces, and
+//! (`chaos`) the fault-injection driver with its binary.
 
 pub mod chaos;
 pub mod cluster;
+pub mod netns;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
