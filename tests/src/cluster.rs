@@ -195,6 +195,12 @@ pub fn start_worker(address: &str, name: &str, extra: &[&str]) -> Worker {
     Worker::start(command, address, name)
 }
 
+impl From<Child> for Worker {
+    fn from(child: Child) -> Worker {
+        Worker(child)
+    }
+}
+
 impl Worker {
     /// Runs `command` (an `eant-worker` one, however it is wrapped) on one thread
     /// against the master at `address`.

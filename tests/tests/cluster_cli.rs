@@ -177,3 +177,39 @@ fn a_killed_master_resumed_on_its_address_gets_its_workers_back() {
     let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
     assert_eq!(champion, reference);
 }
+
+/// What a service unit or a container sets: the worker's settings from its environment.
+#[test]
+fn a_worker_configured_by_its_environment_joins_and_bad_counts_are_refused() {
+    let config = scratch(
+        "cluster-env.toml",
+        "generations = 1\nmax_population = 2\n[cmaes]\nmax_fevals = 60\n",
+    );
+    let out = out_dir("env-worker");
+    let master = Master::start(&config, &out, &[]);
+    let mut worker = eant_tests::cluster::Worker::from(
+        std::process::Command::new(eant_tests::cluster::worker_binary())
+            .env("EANT_MASTER", master.address())
+            .env("EANT_WORKER_NAME", "from-env")
+            .env("EANT_SLOTS", "2")
+            .env("EANT_THREADS", "1")
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("the worker starts"),
+    );
+    let joined = master.wait_for("worker joined", Some(("name", "from-env")));
+    assert_eq!(joined["fields"]["slots"], 2, "{joined}");
+    master.finish();
+    assert!(worker.wait().unwrap().success());
+
+    for (variable, value) in [("EANT_SLOTS", "0"), ("EANT_THREADS", "0")] {
+        let refused = std::process::Command::new(eant_tests::cluster::worker_binary())
+            .env("EANT_MASTER", "http://127.0.0.1:9")
+            .env(variable, value)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&refused.stderr);
+        assert!(!refused.status.success(), "{variable}={value} accepted");
+        assert!(stderr.contains("0 is not in 1.."), "{variable}: {stderr}");
+    }
+}

@@ -19,16 +19,17 @@ enum LogFormat {
 #[command(name = "eant-worker", version, about = "An EANT worker")]
 struct Cli {
     /// The master's URL, e.g. http://127.0.0.1:50051.
-    #[arg(long)]
+    #[arg(long, env = "EANT_MASTER")]
     master: String,
     /// Jobs held at once.
-    #[arg(long, default_value_t = 1)]
-    slots: usize,
-    /// Threads for the optimisations (default: every core).
-    #[arg(long)]
-    threads: Option<usize>,
+    #[arg(long, env = "EANT_SLOTS", default_value_t = 1,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    slots: u32,
+    /// Threads for the optimisations (default: every core the process may use).
+    #[arg(long, env = "EANT_THREADS", value_parser = clap::value_parser!(u32).range(1..))]
+    threads: Option<u32>,
     /// How this worker appears in the master's logs and status (default: host-pid).
-    #[arg(long)]
+    #[arg(long, env = "EANT_WORKER_NAME")]
     name: Option<String>,
     /// The master's shared token.
     #[arg(long, env = "EANT_TOKEN", hide_env_values = true)]
@@ -82,9 +83,10 @@ fn main() -> ExitCode {
         LogFormat::Text => logs.init(),
         LogFormat::Json => logs.json().init(),
     }
-    let threads = cli
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = cli.threads.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |n| n as usize,
+    );
     let name = cli.name.unwrap_or_else(|| {
         let host = std::fs::read_to_string("/etc/hostname").unwrap_or_else(|_| "worker".into());
         format!("{}-{}", host.trim(), std::process::id())
@@ -111,7 +113,7 @@ fn main() -> ExitCode {
     let options = WorkerOptions {
         master: cli.master,
         name,
-        slots: cli.slots,
+        slots: cli.slots as usize,
         threads,
         token,
         tls,

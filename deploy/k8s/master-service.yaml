@@ -1,0 +1,17 @@
+# The address workers dial: http://eant-master:50051 inside the namespace.
+apiVersion: v1
+kind: Service
+metadata:
+  name: eant-master
+  labels:
+    app.kubernetes.io/name: eant
+    app.kubernetes.io/component: master
+spec:
+  selector:
+    app.kubernetes.io/name: eant
+    app.kubernetes.io/component: master
+  ports:
+    - name: grpc
+      port: 50051
+      targetPort: grpc
+      appProtocol: grpc

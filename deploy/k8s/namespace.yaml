@@ -1,0 +1,6 @@
+apiVersion: v1
+kind: Namespace
+metadata:
+  name: eant
+  labels:
+    app.kubernetes.io/part-of: eant-cluster
