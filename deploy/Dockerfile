@@ -1,7 +1,8 @@
-# syntax=docker/dockerfile:1
 # One image for both roles: `docker run IMAGE master run ...` or `docker run IMAGE worker
 # --master ...` (see deploy/README.md). Build from the repository's root:
 #   docker build -f deploy/Dockerfile -t eant-cluster .
+# It needs BuildKit (the default since Docker 23) and no frontend image: the built-in
+# Dockerfile syntax has RUN --mount.
 
 # The toolchain of the official Rust image builds the two binaries; the gRPC code is
 # generated with protox, so no protoc is needed.
