@@ -66,11 +66,20 @@ fn a_master_and_two_workers_on_three_hosts_give_the_in_process_champion() {
             Worker::start(command, &address, &format!("worker{host}"))
         })
         .collect();
-    // Each worker reached the master from its own host's address.
+    // Each worker reached the master from its own host's address, in whichever order.
+    let mut peers = std::collections::BTreeMap::new();
+    while peers.len() < 2 {
+        let joined = master.wait_for("worker joined", None);
+        let fields = &joined["fields"];
+        let name = fields["name"].as_str().unwrap_or_default().to_string();
+        peers.insert(
+            name,
+            fields["peer"].as_str().unwrap_or_default().to_string(),
+        );
+    }
     for host in 1..3 {
         let name = format!("worker{host}");
-        let joined = master.wait_for("worker joined", Some(("name", name.as_str())));
-        let peer = joined["fields"]["peer"].as_str().unwrap_or_default();
+        let peer = &peers[&name];
         assert!(
             peer.starts_with(&format!("{}:", network.address(host))),
             "{name} joined from {peer}"
