@@ -257,18 +257,23 @@ fn untrustworthy_checkpoints_and_differing_settings_are_refused_without_a_change
 }
 
 /// `run --continue --out DIR`, the one command a container or a service unit restarts.
-fn continued(config: &Path, out: &Path) -> std::process::Output {
-    master(&[
+fn continue_args<'a>(config: &'a Path, out: &'a Path) -> [&'a str; 7] {
+    let (config, out) = (config.to_str().unwrap(), out.to_str().unwrap());
+    [
         "run",
         "--continue",
         "--in-process",
         "--config",
-        config.to_str().unwrap(),
+        config,
         "--out",
-        out.to_str().unwrap(),
-        "--log-format",
-        "json",
-    ])
+        out,
+    ]
+}
+
+fn continued(config: &Path, out: &Path) -> std::process::Output {
+    let mut args = continue_args(config, out).to_vec();
+    args.extend(["--log-format", "json"]);
+    master(&args)
 }
 
 #[test]
@@ -280,15 +285,7 @@ fn continue_starts_a_run_resumes_it_after_a_kill_and_never_replaces_results() {
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("config.toml"), "").unwrap();
     std::fs::write(out.join("generations.jsonl"), "").unwrap();
-    let mut first = Master::spawn(&[
-        "run",
-        "--continue",
-        "--in-process",
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let mut first = Master::spawn(&continue_args(&config, &out));
     first.wait_for(
         "no generation had finished before the last stop: starting the run anew",
         None,
