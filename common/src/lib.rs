@@ -9,6 +9,7 @@ pub mod explore;
 pub mod genome;
 pub mod network;
 pub mod optim;
+pub mod pole;
 pub mod seed;
 pub mod select;
 pub mod servo;

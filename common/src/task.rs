@@ -24,12 +24,42 @@ pub enum TaskError {
     Network(#[from] NetworkError),
 }
 
+/// How a task decides that a controller solves it, which is when an optimisation stops
+/// early and a run ends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SuccessRule {
+    /// No criterion beyond the error (the servo task).
+    None,
+    /// An evaluation with error 0 solves the task (DPV: 100,000 steps balanced).
+    ZeroError,
+    /// The best candidate of each optimiser iteration takes the task's success test,
+    /// which is not counted as evaluations (DPNV: the long and generalisation tests).
+    Tested,
+}
+
+/// The outcome of a task's success test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct SuccessTest {
+    /// Steps balanced in the long test.
+    pub long_test_steps: u64,
+    /// Generalisation starts succeeded; none when the long test failed.
+    pub generalization: Option<u32>,
+    pub passed: bool,
+}
+
 /// Evaluates one genome's structure for many weight vectors, reusing its buffers.
 pub trait Evaluator {
     /// Number of weights `error` expects (the genome's optimisable weights).
     fn param_count(&self) -> usize;
     /// The task's error e(N) of the network with weights `params`.
     fn error(&mut self, params: &[f64]) -> Result<f64, TaskError>;
+    fn success_rule(&self) -> SuccessRule {
+        SuccessRule::None
+    }
+    /// The success test of a `SuccessRule::Tested` task; none for other tasks.
+    fn success_test(&mut self, _params: &[f64]) -> Result<Option<SuccessTest>, TaskError> {
+        Ok(None)
+    }
 }
 
 /// A fitness task.

@@ -1,0 +1,355 @@
+//! The canonical pole-balancing benchmarks of `../shared/pole/pole_spec.md`: the single
+//! pole (a smoke test), double pole with velocities (DPV) and without (DPNV), behind the
+//! same [`Task`] trait as the servo task. Episodes are stateful: the network is reset
+//! before each one and keeps its recurrent state across its steps.
+
+mod episode;
+pub mod physics;
+
+pub use episode::{
+    BIAS_INPUT, Controller, Episode, GENERALIZATION_PASS, GENERALIZATION_WIN, GRUAU_STEPS,
+    JIGGLE_WINDOW, LONG_STEPS, Observe, generalization_starts, gruau_fitness, run_episode,
+    success_test,
+};
+pub use physics::{Physics, STANDARD_START, State, force_from_output};
+
+use serde::{Deserialize, Serialize};
+
+use crate::genome::Genome;
+use crate::network::{CompiledNetwork, Interpreter, Workspace};
+use crate::task::{
+    Evaluator, Fingerprint, SuccessRule, SuccessTest, Task, TaskError, check_finite,
+};
+
+/// Which benchmark.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PoleKind {
+    /// Single pole, Wieland/RK4: fitness = steps balanced, solved at 100,000.
+    Sp,
+    /// Double pole with velocities: fitness = steps balanced, solved at 100,000.
+    Dpv,
+    /// Double pole without velocities: Gruau's fitness; solved by the success test.
+    Dpnv,
+}
+
+impl PoleKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            PoleKind::Sp => "sp",
+            PoleKind::Dpv => "dpv",
+            PoleKind::Dpnv => "dpnv",
+        }
+    }
+
+    pub fn observe(self) -> Observe {
+        match self {
+            PoleKind::Sp => Observe::SinglePole,
+            PoleKind::Dpv => Observe::Dpv,
+            PoleKind::Dpnv => Observe::Dpnv,
+        }
+    }
+}
+
+/// The switches of spec sections 7 and 9.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PoleSettings {
+    /// Coulomb friction on the cart (Shark and the printed equations); off: the NEAT
+    /// code behind NEAT's published counts. Never compare fitness across the two.
+    pub cart_friction: bool,
+    /// Append the NEAT code's constant 0.5 input.
+    pub bias_input: bool,
+}
+
+/// Everything reported about one controller on a pole task.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Assessment {
+    /// Steps balanced in the fitness episode (up to 100,000 for SP and DPV, 1,000 for DPNV).
+    pub steps: u64,
+    /// Steps balanced (SP, DPV) or Gruau's fitness (DPNV); higher is better.
+    pub fitness: f64,
+    /// The error the method minimises.
+    pub error: f64,
+    pub solved: bool,
+    /// DPNV only: the success test.
+    pub long_test_steps: Option<u64>,
+    pub generalization: Option<u32>,
+}
+
+/// A pole-balancing task.
+pub struct PoleTask {
+    kind: PoleKind,
+    settings: PoleSettings,
+    physics: Physics,
+    /// DPNV's generalisation starts.
+    starts: Vec<State>,
+    fingerprint: String,
+}
+
+/// Gruau fitness of one balanced step (B = 1), the floor of the DPNV error's 1/f.
+const MIN_GRUAU: f64 = 1e-4;
+
+impl PoleTask {
+    pub fn new(kind: PoleKind, settings: PoleSettings) -> Self {
+        let physics = match kind {
+            PoleKind::Sp => Physics::single_pole(),
+            PoleKind::Dpv | PoleKind::Dpnv => Physics::double_pole(settings.cart_friction),
+        };
+        let starts = match kind {
+            PoleKind::Dpnv => generalization_starts(),
+            _ => Vec::new(),
+        };
+        let mut h = Fingerprint::default();
+        h.str("eant pole_spec v1").str(kind.name());
+        h.u64(settings.cart_friction as u64)
+            .u64(settings.bias_input as u64);
+        for v in [
+            physics::CART_MASS,
+            physics::M1,
+            physics::L1,
+            physics::M2,
+            physics::L2,
+            physics::G,
+            physics::MU_POLE,
+            physics::MU_CART,
+            physics::FORCE_MAG,
+            physics::TAU,
+            physics::TRACK_LIMIT,
+            physics::POLE_FAILURE_ANGLE,
+            physics::START_ANGLE,
+            BIAS_INPUT,
+        ] {
+            h.f64(v);
+        }
+        for s in &starts {
+            s.iter().for_each(|&v| {
+                h.f64(v);
+            });
+        }
+        PoleTask {
+            kind,
+            settings,
+            physics,
+            starts,
+            fingerprint: h.hex(),
+        }
+    }
+
+    pub fn kind(&self) -> PoleKind {
+        self.kind
+    }
+
+    pub fn settings(&self) -> PoleSettings {
+        self.settings
+    }
+
+    pub fn physics(&self) -> &Physics {
+        &self.physics
+    }
+
+    /// The fitness episode's length.
+    pub fn max_steps(&self) -> u64 {
+        match self.kind {
+            PoleKind::Sp | PoleKind::Dpv => LONG_STEPS,
+            PoleKind::Dpnv => GRUAU_STEPS,
+        }
+    }
+
+    fn inputs_buffer(&self) -> Vec<f64> {
+        vec![0.0; self.inputs()]
+    }
+
+    /// The fitness episode of `controller`.
+    pub fn episode(&self, controller: &mut dyn Controller) -> Episode {
+        run_episode(
+            &self.physics,
+            self.kind.observe(),
+            &mut self.inputs_buffer(),
+            controller,
+            &STANDARD_START,
+            self.max_steps(),
+            self.kind == PoleKind::Dpnv,
+        )
+    }
+
+    /// The episode's fitness (higher is better) and error (lower is better, ≥ 0).
+    pub fn fitness_and_error(&self, episode: &Episode) -> (f64, f64) {
+        match self.kind {
+            PoleKind::Sp | PoleKind::Dpv => (
+                episode.balanced as f64,
+                (LONG_STEPS - episode.balanced) as f64,
+            ),
+            PoleKind::Dpnv => {
+                let f = gruau_fitness(episode);
+                (f, 1.0 / f.max(MIN_GRUAU))
+            }
+        }
+    }
+
+    /// DPNV's success test of `controller` (none for the other tasks).
+    pub fn success_test(&self, controller: &mut dyn Controller) -> Option<SuccessTest> {
+        (self.kind == PoleKind::Dpnv).then(|| {
+            success_test(
+                &self.physics,
+                self.kind.observe(),
+                &mut self.inputs_buffer(),
+                controller,
+                &self.starts,
+            )
+        })
+    }
+
+    /// Everything about `controller` on this task.
+    pub fn assess(&self, controller: &mut dyn Controller) -> Assessment {
+        let episode = self.episode(controller);
+        let (fitness, error) = self.fitness_and_error(&episode);
+        let test = self.success_test(controller);
+        Assessment {
+            steps: episode.balanced,
+            fitness,
+            error,
+            solved: match test {
+                Some(t) => t.passed,
+                None => episode.balanced == LONG_STEPS,
+            },
+            long_test_steps: test.map(|t| t.long_test_steps),
+            generalization: test.and_then(|t| t.generalization),
+        }
+    }
+
+    /// The normative assessment of a genome: the reference interpreter as the controller.
+    pub fn assess_genome(&self, genome: &Genome) -> Result<Assessment, TaskError> {
+        self.check_shape(genome)?;
+        let mut controller = InterpretedController {
+            net: Interpreter::new(genome),
+        };
+        Ok(self.assess(&mut controller))
+    }
+}
+
+/// A genome run by the reference interpreter.
+pub struct InterpretedController<'g> {
+    net: Interpreter<'g>,
+}
+
+impl Controller for InterpretedController<'_> {
+    fn reset(&mut self) {
+        self.net.reset();
+    }
+
+    fn act(&mut self, inputs: &[f64]) -> f64 {
+        // The task checked the genome's shape, so the input length is right.
+        self.net.step(inputs).map(|o| o[0]).unwrap_or(0.0)
+    }
+}
+
+/// A compiled network with one weight vector, one lane.
+pub struct CompiledController<'n> {
+    net: &'n CompiledNetwork,
+    ws: Workspace,
+    params: &'n [f64],
+}
+
+impl<'n> CompiledController<'n> {
+    pub fn new(net: &'n CompiledNetwork, params: &'n [f64]) -> Self {
+        CompiledController {
+            net,
+            ws: Workspace::new(net, 1),
+            params,
+        }
+    }
+}
+
+impl Controller for CompiledController<'_> {
+    fn reset(&mut self) {
+        self.ws.reset();
+    }
+
+    fn act(&mut self, inputs: &[f64]) -> f64 {
+        // Shapes are fixed at construction and checked by the evaluator.
+        if self.ws.set_inputs(inputs).is_err()
+            || self.net.evaluate(self.params, &mut self.ws).is_err()
+        {
+            return 0.0;
+        }
+        self.net.output(&self.ws, 0)[0]
+    }
+}
+
+struct PoleEvaluator<'t> {
+    task: &'t PoleTask,
+    net: CompiledNetwork,
+}
+
+impl PoleEvaluator<'_> {
+    fn check(&self, params: &[f64]) -> Result<(), TaskError> {
+        check_finite(params)?;
+        if params.len() != self.net.param_count() {
+            return Err(crate::network::NetworkError::ParameterCount {
+                expected: self.net.param_count(),
+                found: params.len(),
+            }
+            .into());
+        }
+        Ok(())
+    }
+}
+
+impl Evaluator for PoleEvaluator<'_> {
+    fn param_count(&self) -> usize {
+        self.net.param_count()
+    }
+
+    fn error(&mut self, params: &[f64]) -> Result<f64, TaskError> {
+        self.check(params)?;
+        let episode = self
+            .task
+            .episode(&mut CompiledController::new(&self.net, params));
+        Ok(self.task.fitness_and_error(&episode).1)
+    }
+
+    fn success_rule(&self) -> SuccessRule {
+        match self.task.kind {
+            PoleKind::Sp | PoleKind::Dpv => SuccessRule::ZeroError,
+            PoleKind::Dpnv => SuccessRule::Tested,
+        }
+    }
+
+    fn success_test(&mut self, params: &[f64]) -> Result<Option<SuccessTest>, TaskError> {
+        self.check(params)?;
+        Ok(self
+            .task
+            .success_test(&mut CompiledController::new(&self.net, params)))
+    }
+}
+
+impl Task for PoleTask {
+    fn name(&self) -> &str {
+        match self.kind {
+            PoleKind::Sp => "pole/sp",
+            PoleKind::Dpv => "pole/dpv",
+            PoleKind::Dpnv => "pole/dpnv",
+        }
+    }
+
+    fn inputs(&self) -> usize {
+        self.kind.observe().width() + self.settings.bias_input as usize
+    }
+
+    fn outputs(&self) -> usize {
+        1
+    }
+
+    fn fingerprint(&self) -> String {
+        self.fingerprint.clone()
+    }
+
+    fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
+        self.check_shape(genome)?;
+        Ok(Box::new(PoleEvaluator {
+            task: self,
+            net: CompiledNetwork::new(genome),
+        }))
+    }
+}
