@@ -6,7 +6,54 @@ use serde::{Deserialize, Serialize};
 
 use crate::genome::{Activation, MutationSettings};
 use crate::optim::{CmaesSettings, EsSettings};
+use crate::pole::{PoleKind, PoleSettings};
 use crate::servo::{MAX_MARGIN, PoseSet};
+
+/// The fitness task a run evolves controllers for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TaskName {
+    /// The paper's visual servoing: 10 inputs, 3 outputs.
+    Servo3,
+    /// Single pole balancing (a smoke test).
+    Sp,
+    /// Double pole balancing with velocities.
+    Dpv,
+    /// Double pole balancing without velocities (needs memory).
+    Dpnv,
+}
+
+impl TaskName {
+    pub const ALL: [TaskName; 4] = [
+        TaskName::Servo3,
+        TaskName::Sp,
+        TaskName::Dpv,
+        TaskName::Dpnv,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskName::Servo3 => "servo3",
+            TaskName::Sp => "sp",
+            TaskName::Dpv => "dpv",
+            TaskName::Dpnv => "dpnv",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        TaskName::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// The pole benchmark this names, if it names one.
+    pub fn pole(self) -> Option<PoleKind> {
+        match self {
+            TaskName::Servo3 => None,
+            TaskName::Sp => Some(PoleKind::Sp),
+            TaskName::Dpv => Some(PoleKind::Dpv),
+            TaskName::Dpnv => Some(PoleKind::Dpnv),
+        }
+    }
+}
 
 /// Why a configuration was refused; the message names the key.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -188,6 +235,8 @@ impl EsConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
+    /// The fitness task; absent keys take this task's preset (`RunConfig::preset`).
+    pub task: TaskName,
     /// Every random stream of the run is derived from this seed (see `seed.rs`).
     pub seed: u64,
     /// The poses the fitness sums over: `test` (the paper's 937) or `train` (the spec's
@@ -221,11 +270,16 @@ pub struct RunConfig {
     pub strategy: Strategy,
     pub cmaes: CmaesConfig,
     pub es: EsConfig,
+    /// Transfer function of the initial structure's output neurons (the paper's: linear).
+    pub output_activation: Activation,
+    /// The pole tasks' switches (ignored by the servo task).
+    pub pole: PoleSettings,
 }
 
 impl Default for RunConfig {
     fn default() -> Self {
         RunConfig {
+            task: TaskName::Servo3,
             seed: 1,
             fitness_set: PoseSet::Test,
             fitness_margin: 0.0,
@@ -241,6 +295,8 @@ impl Default for RunConfig {
             strategy: Strategy::Cmaes,
             cmaes: CmaesConfig::default(),
             es: EsConfig::default(),
+            output_activation: Activation::Linear,
+            pole: PoleSettings::default(),
         }
     }
 }
@@ -274,11 +330,80 @@ fn check_at_least(
     }
 }
 
+/// Writes `top`'s keys over `base`'s, table by table.
+fn overlay(base: &mut toml::Table, top: toml::Table) {
+    for (key, value) in top {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(below)), toml::Value::Table(above)) => overlay(below, above),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
 impl RunConfig {
-    /// Parses and validates a TOML document; absent keys take their defaults.
+    /// A task's defaults: the paper's settings for the servo task; for the pole tasks,
+    /// tanh outputs (F = 10·y, Shark's mapping) and budgets sized for their fast
+    /// solutions (EXPERIMENTS.md), with recurrent jumpers on for DPNV, which needs memory.
+    pub fn preset(task: TaskName) -> Self {
+        let servo = RunConfig::default();
+        let pole = RunConfig {
+            task,
+            output_activation: Activation::Tanh,
+            cmaes: CmaesConfig {
+                sigma0: 1.0,
+                max_fevals: 2_000,
+                ..CmaesConfig::default()
+            },
+            ..servo.clone()
+        };
+        match task {
+            TaskName::Servo3 => servo,
+            TaskName::Sp | TaskName::Dpv => pole,
+            TaskName::Dpnv => RunConfig {
+                mutation: MutationOperators {
+                    add_recurrent_jumper: true,
+                    ..MutationOperators::default()
+                },
+                cmaes: CmaesConfig {
+                    max_fevals: 300,
+                    ..pole.cmaes.clone()
+                },
+                ..pole
+            },
+        }
+    }
+
+    /// Parses and validates a TOML document; absent keys take their task's preset.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        let config: RunConfig =
-            toml::from_str(text).map_err(|err| ConfigError::Parse(err.to_string()))?;
+        Self::from_toml_for(text, None)
+    }
+
+    /// As `from_toml`, with `task` (when given) in place of the document's task.
+    pub fn from_toml_for(text: &str, task: Option<TaskName>) -> Result<Self, ConfigError> {
+        let parse = |err: toml::de::Error| ConfigError::Parse(err.to_string());
+        let mut top: toml::Table = toml::from_str(text).map_err(parse)?;
+        if let Some(task) = task {
+            top.insert("task".into(), toml::Value::String(task.name().into()));
+        }
+        let task = match top.get("task") {
+            None => TaskName::Servo3,
+            Some(toml::Value::String(name)) => TaskName::from_name(name).ok_or_else(|| {
+                ConfigError::Parse(format!(
+                    "unknown task {name:?}: expected one of servo3, sp, dpv, dpnv"
+                ))
+            })?,
+            Some(other) => {
+                return Err(ConfigError::Parse(format!(
+                    "task must be a string, not {other}"
+                )));
+            }
+        };
+        let mut merged =
+            toml::Table::try_from(Self::preset(task)).expect("a RunConfig always serialises");
+        overlay(&mut merged, top);
+        let config: RunConfig = merged.try_into().map_err(parse)?;
         config.validate()?;
         Ok(config)
     }
@@ -329,6 +454,15 @@ impl RunConfig {
     }
 
     pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.task != TaskName::Servo3
+            && (self.fitness_margin != 0.0 || self.fitness_set != PoseSet::Test)
+        {
+            return Err(ConfigError::Unsupported {
+                key: "fitness_set",
+                reason: "fitness_set and fitness_margin choose the servo task's poses; \
+                         a pole task has none",
+            });
+        }
         check_at_least("generations", self.generations.into(), 1, "[1, ∞)")?;
         if let Some(target) = self.target_error
             && !(target.is_finite() && target >= 0.0)

@@ -8,8 +8,9 @@ use std::sync::mpsc;
 use std::time::Instant;
 
 use crate::config::RunConfig;
+use crate::exploit::TestCounts;
 use crate::exploit::{ExploitError, RunResult};
-use crate::explore::{Exploration, ExploreError, GenerationReport, Snapshot};
+use crate::explore::{Exploration, ExploreError, GenerationReport, Snapshot, Solution};
 use crate::genome::Genome;
 use crate::select::Individual;
 use crate::task::Task;
@@ -86,6 +87,9 @@ pub struct RunSummary {
     pub champion: Individual,
     pub generations: u32,
     pub fevals: u64,
+    /// The solution, for a task with a success rule that a run solved.
+    pub solution: Option<Solution>,
+    pub tests: TestCounts,
 }
 
 impl RunSummary {
@@ -98,6 +102,8 @@ impl RunSummary {
                 .clone(),
             generations: exploration.generation(),
             fevals: exploration.fevals(),
+            solution: exploration.solution().cloned(),
+            tests: exploration.tests(),
         }
     }
 }

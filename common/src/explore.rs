@@ -7,10 +7,12 @@
 use std::collections::BTreeMap;
 
 use crate::config::{ConfigError, RunConfig};
-use crate::exploit::{ExploitJob, ExploitSettings, RunResult};
+use crate::count::{SolutionCounts, first_solution};
+use crate::exploit::{ExploitJob, ExploitSettings, RunResult, TestCounts};
 use crate::genome::{Genome, GenomeError, MutationError};
 use crate::seed::{Purpose, stream};
 use crate::select::{Individual, Limits, Offspring, select};
+use crate::task::SuccessTest;
 
 /// Why the exploration could not take a step.
 #[derive(Debug, thiserror::Error)]
@@ -62,6 +64,26 @@ pub struct Snapshot {
     pub next_id: u64,
     /// Evaluations spent by the finished generations.
     pub fevals: u64,
+    /// The run's solution, once a candidate solved the task (which ends the run).
+    pub solution: Option<Solution>,
+    /// Success tests made so far.
+    pub tests: TestCounts,
+}
+
+/// The first controller that solved the task, and what reaching it cost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution {
+    pub generation: u32,
+    pub individual: u64,
+    pub run: u32,
+    /// The structure with the solving weights.
+    pub genome: Genome,
+    pub error: f64,
+    /// The success test it passed (tested tasks only).
+    pub test: Option<SuccessTest>,
+    pub counts: SolutionCounts,
+    /// Every evaluation the engine made, to the end of the solving generation.
+    pub fevals_to_generation_end: u64,
 }
 
 /// What one generation did, for logs and `generations.jsonl`.
@@ -78,6 +100,12 @@ pub struct GenerationReport {
     /// Evaluations of this generation's jobs, and of the whole run so far.
     pub generation_fevals: u64,
     pub fevals: u64,
+    /// Success tests of this generation's runs (tasks with a success test only).
+    #[serde(skip_serializing_if = "TestCounts::is_empty")]
+    pub tests: TestCounts,
+    /// A run of this generation solved the task (tasks with a success rule only).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub solved: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -98,6 +126,8 @@ pub struct Exploration {
     open: Option<BTreeMap<u64, OpenJob>>,
     fevals: u64,
     finished: bool,
+    solution: Option<Solution>,
+    tests: TestCounts,
 }
 
 impl Exploration {
@@ -113,6 +143,8 @@ impl Exploration {
             open: None,
             fevals: 0,
             finished: false,
+            solution: None,
+            tests: TestCounts::default(),
         })
     }
 
@@ -127,6 +159,7 @@ impl Exploration {
         config.validate()?;
         check_snapshot(&config, &initial, &snapshot).map_err(ExploreError::BadSnapshot)?;
         let finished = snapshot.generation >= config.generations
+            || snapshot.solution.is_some()
             || snapshot
                 .population
                 .first()
@@ -140,6 +173,8 @@ impl Exploration {
             open: None,
             fevals: snapshot.fevals,
             finished,
+            solution: snapshot.solution,
+            tests: snapshot.tests,
         })
     }
 
@@ -156,6 +191,8 @@ impl Exploration {
             population: self.population.clone(),
             next_id: self.next_id,
             fevals: self.fevals,
+            solution: self.solution.clone(),
+            tests: self.tests,
         })
     }
 
@@ -175,6 +212,16 @@ impl Exploration {
 
     pub fn is_finished(&self) -> bool {
         self.finished
+    }
+
+    /// The run's solution, once one was found.
+    pub fn solution(&self) -> Option<&Solution> {
+        self.solution.as_ref()
+    }
+
+    /// Success tests made by the finished generations.
+    pub fn tests(&self) -> TestCounts {
+        self.tests
     }
 
     /// The population, best first.
@@ -343,9 +390,21 @@ impl Exploration {
         }
         let mut offspring = Vec::new();
         let mut generation_fevals = 0;
+        let mut tests = TestCounts::default();
+        // Every run in (job id, run) order, the engine's order for counting.
+        let runs: Vec<(u64, &RunResult)> = open
+            .iter()
+            .flat_map(|(&id, job)| {
+                let results = job.results.as_deref().unwrap_or_default();
+                results.iter().map(move |r| (id, r))
+            })
+            .collect();
+        let results: Vec<&RunResult> = runs.iter().map(|&(_, r)| r).collect();
+        let first = first_solution(&results, self.fevals);
         for (&child, job) in open {
             for r in job.results.as_ref().expect("checked above") {
                 generation_fevals += r.fevals;
+                tests.add(&r.tests);
                 let genome =
                     job.genome
                         .with_weights(&r.weights)
@@ -364,6 +423,26 @@ impl Exploration {
             }
         }
         let jobs = open.len();
+        let solution = match first {
+            Some((winner, solved, counts)) => {
+                let (individual, result) = runs[winner];
+                let genome = open[&individual]
+                    .genome
+                    .with_weights(&result.weights)
+                    .map_err(|source| ExploreError::Genome { individual, source })?;
+                Some(Solution {
+                    generation,
+                    individual,
+                    run: result.run,
+                    genome,
+                    error: result.error,
+                    test: solved.test,
+                    counts,
+                    fevals_to_generation_end: self.fevals + generation_fevals,
+                })
+            }
+            None => None,
+        };
         let limits = Limits {
             max_population: self.config.max_population,
             max_results_per_individual: self.config.max_results_per_individual,
@@ -373,7 +452,12 @@ impl Exploration {
         self.next_id = next_id;
         self.open = None;
         self.fevals += generation_fevals;
+        self.tests.add(&tests);
         self.generation += 1;
+        let solved = solution.is_some();
+        if solved {
+            self.solution = solution;
+        }
 
         let Some(best) = self.population.first() else {
             return Err(ExploreError::NoSurvivors { generation });
@@ -387,6 +471,7 @@ impl Exploration {
             (errors[mid - 1] + errors[mid]) / 2.0
         };
         self.finished = self.generation >= self.config.generations
+            || solved
             || self.config.target_error.is_some_and(|t| best.error <= t);
         Ok(GenerationReport {
             generation,
@@ -399,6 +484,8 @@ impl Exploration {
             jobs,
             generation_fevals,
             fevals: self.fevals,
+            tests,
+            solved,
         })
     }
 }

@@ -2,6 +2,7 @@
 //! are thin shells around this crate, which is what makes in-process and cluster runs agree.
 
 pub mod config;
+pub mod count;
 pub mod detmath;
 pub mod driver;
 pub mod exploit;

@@ -135,6 +135,9 @@ async fn simulated_worker(address: String, index: usize, task: Arc<dyn Task>) ->
                         fevals: 1,
                         iterations: 1,
                         termination: Termination::MaxFevals,
+                        lambda: 1,
+                        solved: None,
+                        tests: Default::default(),
                     })
                 })
                 .collect();
@@ -174,6 +177,7 @@ fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> ser
         name: task.name().into(),
         pose_set: "test".into(),
         margin: 0.0,
+        ..Default::default()
     };
     let hub = Hub::new(
         "load".into(),

@@ -8,10 +8,13 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use eant_common::config::RunConfig;
-use eant_common::explore::{Exploration, Snapshot};
+use eant_common::count::SolutionCounts;
+use eant_common::exploit::TestCounts;
+use eant_common::explore::{Exploration, Snapshot, Solution};
 use eant_common::genome::Genome;
 use eant_common::select::Individual;
 use eant_common::task::Fingerprint;
+use eant_common::task::SuccessTest;
 use serde::{Deserialize, Serialize};
 
 pub const FORMAT: &str = "eant-checkpoint";
@@ -74,6 +77,24 @@ struct SavedState {
     wall_seconds: f64,
     population: Vec<SavedIndividual>,
     history: Vec<serde_json::Value>,
+    /// Only for a run whose task has a success rule.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    solution: Option<SavedSolution>,
+    #[serde(default, skip_serializing_if = "TestCounts::is_empty")]
+    tests: TestCounts,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SavedSolution {
+    generation: u32,
+    individual: u64,
+    run: u32,
+    error: f64,
+    test: Option<SuccessTest>,
+    counts: SolutionCounts,
+    fevals_to_generation_end: u64,
+    genome: serde_json::Value,
 }
 
 /// A run's state after a finished generation.
@@ -136,6 +157,18 @@ impl Checkpoint {
             wall_seconds: self.wall_seconds,
             population,
             history: self.history.clone(),
+            solution: self.snapshot.solution.as_ref().map(|s| SavedSolution {
+                generation: s.generation,
+                individual: s.individual,
+                run: s.run,
+                error: s.error,
+                test: s.test,
+                counts: s.counts,
+                fevals_to_generation_end: s.fevals_to_generation_end,
+                genome: serde_json::from_str(&s.genome.to_json())
+                    .expect("a genome document is JSON"),
+            }),
+            tests: self.snapshot.tests,
         };
         let state = serde_json::to_value(state).expect("a checkpoint's state serialises");
         let document = serde_json::json!({
@@ -257,6 +290,20 @@ impl Checkpoint {
                 state.wall_seconds
             )));
         }
+        let solution = match state.solution {
+            Some(s) => Some(Solution {
+                genome: Genome::from_json(&s.genome.to_string())
+                    .map_err(|e| invalid(format!("solution: {e}")))?,
+                generation: s.generation,
+                individual: s.individual,
+                run: s.run,
+                error: s.error,
+                test: s.test,
+                counts: s.counts,
+                fevals_to_generation_end: s.fevals_to_generation_end,
+            }),
+            None => None,
+        };
         Ok(Checkpoint {
             run_id: state.run_id,
             task_fingerprint: state.task_fingerprint,
@@ -266,6 +313,8 @@ impl Checkpoint {
                 population,
                 next_id: state.next_id,
                 fevals: state.fevals,
+                solution,
+                tests: state.tests,
             },
             wall_seconds: state.wall_seconds,
             history: state.history,

@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use eant_common::exploit::{ExploitJob, RunResult};
-use eant_common::task::Task;
+use eant_common::exploit::{ExploitJob, RunResult, Solved};
+use eant_common::task::{Evaluator, SuccessRule, Task};
 use eant_proto::convert::result_from_wire;
 use eant_proto::v1;
 use tokio::sync::Notify;
@@ -308,11 +308,40 @@ impl Hub {
                     "run {i} claims error {claimed}; the master computes {truth}"
                 ));
             }
+            if let Some(solved) = &result.solved {
+                check_solved(evaluator.as_mut(), &result.weights, truth, solved).map_err(
+                    |reason| format!("run {i} claims to have solved the task: {reason}"),
+                )?;
+            }
             verified.push(RunResult {
                 error: truth,
                 ..result
             });
         }
         Ok(verified)
+    }
+}
+/// A claimed solution, checked against the task's own rule: an error of 0, or the
+/// success test passed with the same outcome.
+fn check_solved(
+    evaluator: &mut dyn Evaluator,
+    weights: &[f64],
+    error: f64,
+    solved: &Solved,
+) -> Result<(), String> {
+    match evaluator.success_rule() {
+        SuccessRule::None => Err("this task has no success rule".into()),
+        SuccessRule::ZeroError if error == 0.0 => Ok(()),
+        SuccessRule::ZeroError => Err(format!("its error is {error}, not 0")),
+        SuccessRule::Tested => {
+            let test = evaluator.success_test(weights).map_err(|e| e.to_string())?;
+            match test {
+                Some(t) if t.passed && Some(t) == solved.test => Ok(()),
+                other => Err(format!(
+                    "the master's success test gives {other:?}, the worker's {:?}",
+                    solved.test
+                )),
+            }
+        }
     }
 }

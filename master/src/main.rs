@@ -5,10 +5,10 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
-use eant_common::config::Strategy;
+use eant_common::config::{Strategy, TaskName};
 use eant_common::genome::Genome;
 use eant_common::servo::PoseSet;
-use eant_master::{plot, run, status, table, tools};
+use eant_master::{plot, run, seeds, status, table, tools};
 
 #[derive(Parser)]
 #[command(
@@ -51,6 +51,29 @@ impl From<StrategyArg> for Strategy {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum TaskArg {
+    /// The paper's visual servoing (10 inputs, 3 outputs).
+    Servo3,
+    /// Single pole balancing (a smoke test).
+    Sp,
+    /// Double pole balancing with velocities.
+    Dpv,
+    /// Double pole balancing without velocities.
+    Dpnv,
+}
+
+impl From<TaskArg> for TaskName {
+    fn from(t: TaskArg) -> Self {
+        match t {
+            TaskArg::Servo3 => TaskName::Servo3,
+            TaskArg::Sp => TaskName::Sp,
+            TaskArg::Dpv => TaskName::Dpv,
+            TaskArg::Dpnv => TaskName::Dpnv,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum Set {
     /// The paper's 937 fitness poses.
     Test,
@@ -69,11 +92,15 @@ impl From<Set> for PoseSet {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run EANT on the servo task (in process, on this machine's cores).
+    /// Run EANT on the servo task or a pole benchmark (in process, on this machine's cores).
     Run {
         /// A TOML file of run settings (see `config.toml` in any run's output).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The fitness task, over the config file's; its preset fills the keys the file
+        /// leaves out.
+        #[arg(long, value_enum)]
+        task: Option<TaskArg>,
         #[arg(long)]
         seed: Option<u64>,
         /// Generations to run, counting generation 0.
@@ -160,11 +187,47 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Evaluate a genome file on the servo task.
+    /// Evaluate a genome file on the servo task or a pole benchmark.
     Eval {
         genome: PathBuf,
+        /// The task to evaluate on.
+        #[arg(long, value_enum, default_value = "servo3")]
+        task: TaskArg,
+        /// Servo: the pose set.
         #[arg(long, value_enum, default_value = "test")]
         set: Set,
+        /// Pole: Coulomb friction on the cart.
+        #[arg(long)]
+        cart_friction: bool,
+        /// Pole: the genome reads the constant 0.5 bias input after the state inputs.
+        #[arg(long)]
+        bias_input: bool,
+        #[arg(long)]
+        json: bool,
+    },
+    /// EANT on one configuration for many seeds, in process, and the summary a
+    /// comparison needs: success rate, median, mean and range of evaluations,
+    /// generalisation scores, network sizes.
+    Seeds {
+        /// A TOML file of run settings.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The fitness task, over the config file's.
+        #[arg(long, value_enum)]
+        task: Option<TaskArg>,
+        /// The first seed.
+        #[arg(long, default_value_t = 1)]
+        first: u64,
+        /// How many seeds: first, first + 1, ...
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+        seeds: u64,
+        /// Threads for each run's optimisations (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Also write every run's record, one JSON object per line, to this file.
+        #[arg(long)]
+        jsonl: Option<PathBuf>,
+        /// Print the summary as one JSON object.
         #[arg(long)]
         json: bool,
     },
@@ -238,6 +301,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run {
             config,
+            task,
             seed,
             generations,
             strategy,
@@ -272,6 +336,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             run::run(&run::RunArgs {
                 config,
+                task: task.map(Into::into),
                 seed,
                 generations,
                 strategy: strategy.map(Into::into),
@@ -308,7 +373,54 @@ fn run(cli: Cli) -> Result<()> {
         Command::Plot { runs, out, log } => plot::plot(&runs, &out, log)?,
         Command::Table { runs, generations } => table::table(&runs, &generations)?,
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
-        Command::Eval { genome, set, json } => tools::eval(&genome, set.into(), json)?,
+        Command::Eval {
+            genome,
+            task: TaskArg::Servo3,
+            set,
+            json,
+            ..
+        } => tools::eval(&genome, set.into(), json)?,
+        Command::Eval {
+            genome,
+            task,
+            cart_friction,
+            bias_input,
+            json,
+            ..
+        } => {
+            let kind = TaskName::from(task)
+                .pole()
+                .expect("servo3 is matched above");
+            let settings = eant_common::pole::PoleSettings {
+                cart_friction,
+                bias_input,
+            };
+            tools::eval_pole(&genome, kind, settings, json)?
+        }
+        Command::Seeds {
+            config,
+            task,
+            first,
+            seeds,
+            threads,
+            jsonl,
+            json,
+        } => {
+            let threads = threads
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            if threads == 0 {
+                anyhow::bail!("--threads must be at least 1");
+            }
+            seeds::seeds(&seeds::SeedsArgs {
+                config,
+                task: task.map(Into::into),
+                first,
+                count: seeds,
+                threads,
+                jsonl,
+                json,
+            })?;
+        }
         Command::Genome(GenomeCommand::Minimal { inputs, outputs }) => {
             print!("{}", Genome::minimal(inputs, outputs)?.to_json());
         }

@@ -1,6 +1,7 @@
 //! A run's outputs on disk (design section 7): `config.toml`, one line of
-//! `generations.jsonl` per generation with each champion's error on both pose sets,
-//! `champion.json`, and the `checkpoint.json` a resumed run continues from.
+//! `generations.jsonl` per generation with each champion's score (servo: its error on
+//! both pose sets; pole: steps, fitness and success test), `champion.json`, and the
+//! `checkpoint.json` a resumed run continues from.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -9,11 +10,35 @@ use anyhow::{Context, Result, bail};
 use eant_common::config::RunConfig;
 use eant_common::driver::{ReportError, Reporter};
 use eant_common::explore::{GenerationReport, Snapshot};
+use eant_common::pole::{Assessment, PoleTask};
 use eant_common::select::Individual;
 use eant_common::servo::ServoTask;
-use eant_common::task::Task;
 
 use crate::checkpoint::{self, Checkpoint};
+
+/// How each generation's champion is scored for the log.
+pub enum Scoring {
+    Servo {
+        /// The fitness poses scored as the paper does (no margin): each champion's e.
+        fitted: Box<ServoTask>,
+        /// The pose set the run is not fitted to: each champion's generalisation.
+        heldout: Box<ServoTask>,
+    },
+    /// The pole task's normative assessment (the reference interpreter).
+    Pole(PoleTask),
+}
+
+impl Scoring {
+    pub fn for_config(config: &RunConfig) -> Self {
+        match config.task.pole() {
+            None => Scoring::Servo {
+                fitted: Box::new(ServoTask::new(config.fitness_set)),
+                heldout: Box::new(ServoTask::new(config.fitness_set.held_out())),
+            },
+            Some(kind) => Scoring::Pole(PoleTask::new(kind, config.pole)),
+        }
+    }
+}
 
 /// Writes a run's outputs to a directory, and its progress to the terminal and the log.
 pub struct FileReporter {
@@ -22,12 +47,11 @@ pub struct FileReporter {
     progress: bool,
     run_id: String,
     task_fingerprint: String,
-    /// The fitness poses scored as the paper does (no margin): each champion's e.
-    fitted: ServoTask,
-    /// The pose set the run is not fitted to: each champion's generalisation.
-    heldout: ServoTask,
-    /// The last champion's e on the fitness and the held-out poses.
+    scoring: Scoring,
+    /// Servo: the last champion's e on the fitness and the held-out poses.
     pub(crate) last: Option<(f64, f64)>,
+    /// Pole: the last champion's assessment.
+    pub(crate) last_pole: Option<Assessment>,
     /// The effective configuration, once the run has started.
     config: Option<RunConfig>,
     /// Every line of `generations.jsonl`, for the checkpoint.
@@ -39,7 +63,13 @@ pub struct FileReporter {
 
 impl FileReporter {
     /// Refuses a directory that holds another run's results unless `overwrite`.
-    pub fn create(dir: &Path, overwrite: bool, run_id: String, task: &ServoTask) -> Result<Self> {
+    pub fn create(
+        dir: &Path,
+        overwrite: bool,
+        run_id: String,
+        fingerprint: String,
+        scoring: Scoring,
+    ) -> Result<Self> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
         let log = dir.join("generations.jsonl");
@@ -59,13 +89,19 @@ impl FileReporter {
         }
         let generations = std::fs::File::create(&log)
             .with_context(|| format!("cannot create {}", log.display()))?;
-        Ok(FileReporter::new(dir, generations, run_id, task))
+        Ok(FileReporter::new(
+            dir,
+            generations,
+            run_id,
+            fingerprint,
+            scoring,
+        ))
     }
 
     /// Takes over a checkpointed run's directory: `generations.jsonl` and `champion.json`
     /// are put back as they were at the checkpoint (a crash may have left a generation's
     /// line past it), then the run appends to them.
-    pub fn resume(dir: &Path, saved: &Checkpoint, task: &ServoTask) -> Result<Self> {
+    pub fn resume(dir: &Path, saved: &Checkpoint, scoring: Scoring) -> Result<Self> {
         let log = dir.join("generations.jsonl");
         let lines: String = saved
             .history
@@ -83,7 +119,13 @@ impl FileReporter {
             .append(true)
             .open(&log)
             .with_context(|| format!("cannot open {}", log.display()))?;
-        let mut reporter = FileReporter::new(dir, generations, saved.run_id.clone(), task);
+        let mut reporter = FileReporter::new(
+            dir,
+            generations,
+            saved.run_id.clone(),
+            saved.task_fingerprint.clone(),
+            scoring,
+        );
         reporter.history = saved.history.clone();
         reporter.wall_offset = saved.wall_seconds;
         reporter.wall_seconds = saved.wall_seconds;
@@ -96,17 +138,22 @@ impl FileReporter {
         Ok(reporter)
     }
 
-    fn new(dir: &Path, generations: std::fs::File, run_id: String, task: &ServoTask) -> Self {
-        let fitness_set = task.set();
+    fn new(
+        dir: &Path,
+        generations: std::fs::File,
+        run_id: String,
+        task_fingerprint: String,
+        scoring: Scoring,
+    ) -> Self {
         FileReporter {
             dir: dir.to_path_buf(),
             generations,
             progress: std::io::stderr().is_terminal(),
             run_id,
-            task_fingerprint: task.fingerprint(),
-            fitted: ServoTask::new(fitness_set),
-            heldout: ServoTask::new(fitness_set.held_out()),
+            task_fingerprint,
+            scoring,
             last: None,
+            last_pole: None,
             config: None,
             history: Vec::new(),
             wall_offset: 0.0,
@@ -122,9 +169,16 @@ impl FileReporter {
             self.dir.display(),
             if figure { ", fitness.svg" } else { "" }
         );
-        if let Some((error, heldout)) = self.last {
-            let test_poses = self.fitted.starts().len() as f64;
-            let heldout_poses = self.heldout.starts().len() as f64;
+        if let (
+            Some((error, heldout)),
+            Scoring::Servo {
+                fitted,
+                heldout: other,
+            },
+        ) = (self.last, &self.scoring)
+        {
+            let test_poses = fitted.starts().len() as f64;
+            let heldout_poses = other.starts().len() as f64;
             text = format!(
                 "champion: e = {error:.2} on the {test_poses} fitness poses ({:.3} a pose), \
                  {heldout:.2} on the {heldout_poses} held-out poses ({:.3} a pose)\n{text}",
@@ -182,18 +236,47 @@ impl Reporter for FileReporter {
         self.clear_progress();
         let wall_seconds = self.wall_offset + wall_seconds;
         self.wall_seconds = wall_seconds;
-        let score = |task: &ServoTask, poses: &str| {
-            task.evaluate_genome(&champion.genome)
-                .map(|eval| eval.error)
-                .map_err(|e| ReportError(format!("the champion on the {poses} poses: {e}")))
-        };
-        // With a margin, best_error is the stricter objective; champion_error is e.
-        let error = score(&self.fitted, "fitness")?;
-        let heldout = score(&self.heldout, "held-out")?;
-        self.last = Some((error, heldout));
         let mut line = serde_json::to_value(report).map_err(|e| ReportError(e.to_string()))?;
-        line["champion_error"] = serde_json::json!(error);
-        line["champion_heldout_error"] = serde_json::json!(heldout);
+        match &self.scoring {
+            Scoring::Servo { fitted, heldout } => {
+                let score = |task: &ServoTask, poses: &str| {
+                    task.evaluate_genome(&champion.genome)
+                        .map(|eval| eval.error)
+                        .map_err(|e| ReportError(format!("the champion on the {poses} poses: {e}")))
+                };
+                // With a margin, best_error is the stricter objective; champion_error is e.
+                let error = score(fitted, "fitness")?;
+                let heldout = score(heldout, "held-out")?;
+                self.last = Some((error, heldout));
+                line["champion_error"] = serde_json::json!(error);
+                line["champion_heldout_error"] = serde_json::json!(heldout);
+            }
+            Scoring::Pole(task) => {
+                let a = task
+                    .assess_genome(&champion.genome)
+                    .map_err(|e| ReportError(format!("assessing the champion: {e}")))?;
+                self.last_pole = Some(a);
+                line["champion_steps"] = serde_json::json!(a.steps);
+                line["champion_fitness"] = serde_json::json!(a.fitness);
+                line["champion_solved"] = serde_json::json!(a.solved);
+                if let Some(score) = a.generalization {
+                    line["champion_generalization"] = serde_json::json!(score);
+                }
+                tracing::info!(
+                    run_id = self.run_id,
+                    generation = report.generation,
+                    champion_steps = a.steps,
+                    champion_fitness = a.fitness,
+                    champion_solved = a.solved,
+                    champion_long_test_steps = a.long_test_steps,
+                    champion_generalization = a.generalization,
+                    solved = report.solved,
+                    long_tests = report.tests.long,
+                    generalization_tests = report.tests.generalization,
+                    "pole champion"
+                );
+            }
+        }
         line["wall_seconds"] = serde_json::json!((wall_seconds * 1000.0).round() / 1000.0);
         let path = self.dir.join("generations.jsonl");
         writeln!(self.generations, "{line}")
@@ -215,8 +298,8 @@ impl Reporter for FileReporter {
             jobs = report.jobs,
             generation_fevals = report.generation_fevals,
             fevals = report.fevals,
-            champion_error = error,
-            champion_heldout_error = heldout,
+            champion_error = self.last.map(|l| l.0),
+            champion_heldout_error = self.last.map(|l| l.1),
             wall_seconds,
             "generation finished"
         );

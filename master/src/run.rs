@@ -1,24 +1,25 @@
-//! `eant-master run`: an EANT run on the servo task, on the cluster or in process, with
-//! its outputs in `--out`: `config.toml` (the effective settings), `generations.jsonl`
-//! (one line per generation), `champion.json` (the best genome, loadable by `eant-master
-//! eval`) and `checkpoint.json` (what `--resume` continues from).
+//! `eant-master run`: an EANT run on the servo task or a pole benchmark, on the cluster or
+//! in process, with its outputs in `--out`: `config.toml` (the effective settings),
+//! `generations.jsonl` (one line per generation), `champion.json` (the best genome,
+//! loadable by `eant-master eval`), `checkpoint.json` (what `--resume` continues from)
+//! and, for a pole task, `summary.json` (the evaluation counts) and `solution.json`.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use eant_common::config::{RunConfig, Strategy};
+use eant_common::config::{RunConfig, Strategy, TaskName};
 use eant_common::driver::continue_in_process;
 use eant_common::explore::Exploration;
-use eant_common::genome::Genome;
-use eant_common::servo::ServoTask;
-use eant_common::task::Task;
 
 use crate::checkpoint::{self, Checkpoint};
-use crate::reporter::FileReporter;
+use crate::reporter::{FileReporter, Scoring};
+use crate::task::RunTask;
 
 /// What the command line says about a run, over the config file's settings.
 pub struct RunArgs {
     pub config: Option<PathBuf>,
+    /// The task, over the config file's (its preset fills the keys the file leaves out).
+    pub task: Option<TaskName>,
     pub seed: Option<u64>,
     pub generations: Option<u32>,
     pub strategy: Option<Strategy>,
@@ -53,9 +54,13 @@ fn with_overrides(args: &RunArgs, base: RunConfig) -> Result<RunConfig> {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
-            RunConfig::from_toml(&text).with_context(|| format!("{}", path.display()))?
+            RunConfig::from_toml_for(&text, args.task)
+                .with_context(|| format!("{}", path.display()))?
         }
-        None => base,
+        None => match args.task {
+            Some(task) if task != base.task => RunConfig::preset(task),
+            _ => base,
+        },
     };
     if let Some(seed) = args.seed {
         config.seed = seed;
@@ -161,8 +166,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
         Start::Resume(dir) => dir,
         Start::New { .. } => &args.out,
     };
-    let task = ServoTask::with_margin(config.fitness_set, config.fitness_margin)?;
-    let initial = Genome::minimal(task.inputs(), task.outputs())?;
+    let run_task = RunTask::for_config(&config)?;
+    let task = run_task.task();
+    let initial = run_task.initial_genome(&config)?;
     let exploration = match &saved {
         Some(saved) => {
             if saved.task_fingerprint != task.fingerprint() {
@@ -191,12 +197,18 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let (run_id, mut reporter) = match &saved {
         Some(saved) => (
             saved.run_id.clone(),
-            FileReporter::resume(out, saved, &task)?,
+            FileReporter::resume(out, saved, Scoring::for_config(&config))?,
         ),
         None => {
             let run_id = run_id(&config);
             let overwrite = matches!(start, Start::New { overwrite: true });
-            let reporter = FileReporter::create(out, overwrite, run_id.clone(), &task)?;
+            let reporter = FileReporter::create(
+                out,
+                overwrite,
+                run_id.clone(),
+                task.fingerprint(),
+                Scoring::for_config(&config),
+            )?;
             (run_id, reporter)
         }
     };
@@ -213,14 +225,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
         "run started"
     );
     let summary = if args.in_process {
-        continue_in_process(&task, exploration, args.threads, &mut reporter)?
+        continue_in_process(task, exploration, args.threads, &mut reporter)?
     } else {
-        let task: std::sync::Arc<dyn Task> = std::sync::Arc::new(task);
-        let spec = eant_proto::v1::TaskSpec {
-            name: "servo".into(),
-            pose_set: config.fitness_set.name().into(),
-            margin: config.fitness_margin,
-        };
+        let spec = RunTask::spec(&config);
+        let task = run_task.into_shared();
         let options = crate::cluster::ClusterOptions {
             run_id: run_id.clone(),
             listen: args.listen,
@@ -255,6 +263,39 @@ pub fn run(args: &RunArgs) -> Result<()> {
         fevals = summary.fevals,
         "run finished"
     );
+    if config.task.pole().is_some() {
+        let outcome = crate::outcome::Outcome::of(&config, &summary);
+        let path = out.join("summary.json");
+        let text = serde_json::to_string_pretty(&outcome).expect("an outcome serialises") + "\n";
+        checkpoint::write_durably(&path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        if let Some(solution) = &summary.solution {
+            let path = out.join("solution.json");
+            checkpoint::write_durably(&path, solution.genome.to_json().as_bytes())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        tracing::info!(
+            run_id,
+            solved = outcome.solved,
+            evaluations = outcome.evaluations,
+            evaluations_neat_style = outcome.evaluations_neat_style,
+            evaluations_total = outcome.evaluations_total,
+            generalization = outcome.generalization,
+            "pole run outcome"
+        );
+        println!("{}", outcome.line());
+        println!(
+            "results in {}: config.toml, generations.jsonl, champion.json, checkpoint.json, \
+             summary.json{}",
+            out.display(),
+            if summary.solution.is_some() {
+                ", solution.json"
+            } else {
+                ""
+            }
+        );
+        return Ok(());
+    }
     // The run's own Figure 3; a failure to draw it loses no result, so it only warns.
     let figure = out.join("fitness.svg");
     let drawn = crate::plot::read_run(out).and_then(|curve| {

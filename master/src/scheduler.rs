@@ -322,6 +322,9 @@ mod tests {
             fevals: 1,
             iterations: 0,
             termination: Termination::MaxFevals,
+            lambda: 1,
+            solved: None,
+            tests: Default::default(),
         }]
     }
 

@@ -1,9 +1,11 @@
-//! The offline tools: `baseline` and `eval` on the servo task, and the genome helpers.
+//! The offline tools: `baseline` and `eval` on the servo task, `eval` on a pole task, and
+//! the genome helpers.
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
 use eant_common::genome::Genome;
+use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
 use eant_common::servo::{PoseSet, ServoTask, baseline};
 
 /// Reads and validates a genome file.
@@ -85,6 +87,51 @@ pub fn eval(path: &Path, set: PoseSet, json: bool) -> Result<()> {
             "  vs Image Jacobian {:.4} ({jacobian})",
             eval.error / jacobian
         );
+    }
+    Ok(())
+}
+
+/// A genome on a pole task, scored by the reference interpreter: the fitness episode,
+/// and for DPNV the success test (the long test, then the 625 generalisation starts).
+pub fn eval_pole(path: &Path, kind: PoleKind, settings: PoleSettings, json: bool) -> Result<()> {
+    let genome = load_genome(path)?;
+    let task = PoleTask::new(kind, settings);
+    let a = task
+        .assess_genome(&genome)
+        .with_context(|| format!("{}", path.display()))?;
+    if json {
+        let mut doc = serde_json::json!({
+            "task": kind.name(),
+            "cart_friction": settings.cart_friction,
+            "bias_input": settings.bias_input,
+            "steps": a.steps,
+            "max_steps": task.max_steps(),
+            "fitness": a.fitness,
+            "error": a.error,
+            "solved": a.solved,
+        });
+        if kind == PoleKind::Dpnv {
+            doc["long_test_steps"] = serde_json::json!(a.long_test_steps);
+            doc["generalization"] = serde_json::json!(a.generalization);
+        }
+        println!("{doc}");
+    } else {
+        println!(
+            "{} on {} (cart friction {}, bias input {}):",
+            path.display(),
+            kind.name(),
+            if settings.cart_friction { "on" } else { "off" },
+            if settings.bias_input { "on" } else { "off" }
+        );
+        println!("  steps balanced    {} of {}", a.steps, task.max_steps());
+        println!("  fitness           {}", a.fitness);
+        if let Some(steps) = a.long_test_steps {
+            println!("  long test         {steps} steps");
+        }
+        if let Some(score) = a.generalization {
+            println!("  generalisation    {score} of 625");
+        }
+        println!("  solved            {}", a.solved);
     }
     Ok(())
 }

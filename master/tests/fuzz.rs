@@ -405,6 +405,7 @@ fn fuzz_hub() -> (Arc<Hub>, CoordinatorService, Vec<ExploitJob>) {
         name: "quadratic".into(),
         pose_set: String::new(),
         margin: 0.0,
+        ..Default::default()
     };
     let settings = HubSettings {
         max_attempts: u32::MAX,

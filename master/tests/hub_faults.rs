@@ -44,6 +44,7 @@ fn hub(settings: HubSettings) -> (Arc<Hub>, CoordinatorService, Exploration) {
         name: "quadratic".into(),
         pose_set: String::new(),
         margin: 0.0,
+        ..Default::default()
     };
     let hub = Hub::new("test-run".into(), task, spec, settings);
     let mut exploration =

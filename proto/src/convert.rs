@@ -3,9 +3,10 @@
 //! and a genome's size is checked before anything else is done with it.
 
 use eant_common::config::{CmaesConfig, EsConfig, RunConfig, Strategy};
-use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult};
+use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult, Solved, TestCounts};
 use eant_common::genome::{Activation, Gene, Genome, GenomeError};
 use eant_common::optim::Termination;
+use eant_common::task::SuccessTest;
 
 use crate::v1;
 
@@ -214,7 +215,7 @@ pub fn settings_from_wire(s: &v1::ExploitSettings) -> Result<ExploitSettings, Wi
     Ok(settings)
 }
 
-const TERMINATIONS: [(Termination, v1::Termination); 9] = [
+const TERMINATIONS: [(Termination, v1::Termination); 10] = [
     (Termination::MaxFevals, v1::Termination::MaxFevals),
     (Termination::MaxIterations, v1::Termination::MaxIterations),
     (Termination::TargetF, v1::Termination::TargetF),
@@ -224,6 +225,7 @@ const TERMINATIONS: [(Termination, v1::Termination); 9] = [
     (Termination::ConditionCov, v1::Termination::ConditionCov),
     (Termination::NoEffectAxis, v1::Termination::NoEffectAxis),
     (Termination::NoEffectCoord, v1::Termination::NoEffectCoord),
+    (Termination::Solved, v1::Termination::Solved),
 ];
 
 pub fn result_to_wire(r: &RunResult) -> v1::RunResult {
@@ -239,6 +241,18 @@ pub fn result_to_wire(r: &RunResult) -> v1::RunResult {
         fevals: r.fevals,
         iterations: r.iterations,
         termination: termination.into(),
+        lambda: r.lambda,
+        solved: r.solved.map(|s| v1::Solved {
+            iteration: s.iteration,
+            index: s.index,
+            test: s.test.map(|t| v1::SuccessTest {
+                long_test_steps: t.long_test_steps,
+                generalization: t.generalization,
+                passed: t.passed,
+            }),
+        }),
+        long_tests: r.tests.long,
+        generalization_tests: r.tests.generalization,
     }
 }
 
@@ -255,6 +269,41 @@ pub fn result_from_wire(r: &v1::RunResult) -> Result<RunResult, WireError> {
                 format!("{} is not a reason", r.termination),
             )
         })?;
+    let solved = r.solved.as_ref().map(|s| Solved {
+        iteration: s.iteration,
+        index: s.index,
+        test: s.test.map(|t| SuccessTest {
+            long_test_steps: t.long_test_steps,
+            generalization: t.generalization,
+            passed: t.passed,
+        }),
+    });
+    if solved.is_some() != (termination == Termination::Solved) {
+        return Err(invalid(
+            "result.solved",
+            "a solved run, and only a solved run, ends with termination SOLVED",
+        ));
+    }
+    if let Some(s) = &solved {
+        if s.test.is_some_and(|t| !t.passed) {
+            return Err(invalid(
+                "result.solved.test",
+                "the solving test did not pass",
+            ));
+        }
+        if s.index >= r.lambda.max(1) {
+            return Err(invalid(
+                "result.solved.index",
+                format!("candidate {} of an iteration of {}", s.index, r.lambda),
+            ));
+        }
+    }
+    if r.fevals == 0 {
+        return Err(invalid(
+            "result.fevals",
+            "a run evaluates at least its start",
+        ));
+    }
     Ok(RunResult {
         run: r.run,
         weights: r.weights.clone(),
@@ -262,6 +311,12 @@ pub fn result_from_wire(r: &v1::RunResult) -> Result<RunResult, WireError> {
         fevals: r.fevals,
         iterations: r.iterations,
         termination,
+        lambda: r.lambda,
+        solved,
+        tests: TestCounts {
+            long: r.long_tests,
+            generalization: r.generalization_tests,
+        },
     })
 }
 
@@ -352,6 +407,15 @@ mod tests {
         let wire = job_to_wire(6, 0, &tuned);
         assert_eq!(job_from_wire(&wire, MAX_GENES).unwrap(), (6, 0, tuned));
         for (termination, _) in TERMINATIONS {
+            let solved = (termination == Termination::Solved).then_some(Solved {
+                iteration: 700,
+                index: 13,
+                test: Some(SuccessTest {
+                    long_test_steps: 100_000,
+                    generalization: Some(251),
+                    passed: true,
+                }),
+            });
             let result = RunResult {
                 run: 2,
                 weights: vec![0.25, -1.5, f64::MIN_POSITIVE],
@@ -359,9 +423,74 @@ mod tests {
                 fevals: 10_000,
                 iterations: 700,
                 termination,
+                lambda: 14,
+                solved,
+                tests: TestCounts {
+                    long: 9,
+                    generalization: 2,
+                },
             };
             assert_eq!(result_from_wire(&result_to_wire(&result)).unwrap(), result);
         }
+    }
+
+    #[test]
+    fn a_solved_claim_must_be_consistent() {
+        let solved = v1::RunResult {
+            run: 0,
+            weights: vec![1.0],
+            error: 0.0,
+            fevals: 40,
+            iterations: 4,
+            termination: v1::Termination::Solved as i32,
+            lambda: 10,
+            solved: Some(v1::Solved {
+                iteration: 4,
+                index: 9,
+                test: None,
+            }),
+            long_tests: 0,
+            generalization_tests: 0,
+        };
+        assert!(result_from_wire(&solved).is_ok());
+        let said = |r: v1::RunResult| result_from_wire(&r).unwrap_err().to_string();
+        let unsolved_termination = v1::RunResult {
+            termination: v1::Termination::TolFun as i32,
+            ..solved.clone()
+        };
+        assert!(said(unsolved_termination).contains("result.solved"));
+        let no_claim = v1::RunResult {
+            solved: None,
+            ..solved.clone()
+        };
+        assert!(said(no_claim).contains("result.solved"));
+        let past_the_iteration = v1::RunResult {
+            solved: Some(v1::Solved {
+                iteration: 4,
+                index: 10,
+                test: None,
+            }),
+            ..solved.clone()
+        };
+        assert!(said(past_the_iteration).contains("result.solved.index"));
+        let failed_test = v1::RunResult {
+            solved: Some(v1::Solved {
+                iteration: 4,
+                index: 0,
+                test: Some(v1::SuccessTest {
+                    long_test_steps: 512,
+                    generalization: None,
+                    passed: false,
+                }),
+            }),
+            ..solved.clone()
+        };
+        assert!(said(failed_test).contains("result.solved.test"));
+        let nothing = v1::RunResult {
+            fevals: 0,
+            ..solved
+        };
+        assert!(said(nothing).contains("result.fevals"));
     }
 
     #[test]

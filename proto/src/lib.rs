@@ -12,7 +12,7 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 /// The protocol version a worker must announce to register. 2: `CmaesSettings` gained
 /// `child_sigma0` and `fevals_per_weight`, and `Job` its `parent_id`, which a version-1
 /// worker would ignore and so silently optimise with other settings.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 #[allow(clippy::all, missing_docs)]
 pub mod v1 {

@@ -120,6 +120,7 @@ async fn refusals_and_hostile_results() {
         fevals: 1,
         iterations: 1,
         termination: v1::Termination::MaxFevals.into(),
+        ..Default::default()
     };
     let hostile = [
         (vec![0.0; weights - 1], 2721.77, "weights"),

@@ -56,6 +56,7 @@ async fn a_message_past_the_size_cap_is_refused_and_changes_nothing() {
         fevals: 1,
         iterations: 1,
         termination: v1::Termination::MaxFevals.into(),
+        ..Default::default()
     };
     let err = rpc
         .complete(v1::CompleteRequest {

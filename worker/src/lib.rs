@@ -12,6 +12,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use eant_common::exploit::RunResult;
 use eant_common::genome::MAX_GENES;
+use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
 use eant_common::servo::{PoseSet, ServoTask};
 use eant_common::task::Task;
 use eant_proto::PROTOCOL_VERSION;
@@ -47,16 +48,32 @@ pub struct WorkerOptions {
 
 /// Builds the task a master names; the fingerprint check then proves it is the same.
 pub fn build_task(spec: &v1::TaskSpec) -> Result<Arc<dyn Task>> {
-    let set = match spec.pose_set.as_str() {
-        "test" => PoseSet::Test,
-        "train" => PoseSet::Train,
-        other => bail!("the master asks for pose set {other:?}; this worker knows test and train"),
+    let pole = |kind| -> Result<Arc<dyn Task>> {
+        let settings = PoleSettings {
+            cart_friction: spec.cart_friction,
+            bias_input: spec.bias_input,
+        };
+        Ok(Arc::new(PoleTask::new(kind, settings)))
     };
     match spec.name.as_str() {
-        "servo" => Ok(Arc::new(
-            ServoTask::with_margin(set, spec.margin).context("the master's task spec")?,
-        )),
-        other => bail!("the master asks for task {other:?}; this worker knows servo"),
+        "servo" => {
+            let set = match spec.pose_set.as_str() {
+                "test" => PoseSet::Test,
+                "train" => PoseSet::Train,
+                other => bail!(
+                    "the master asks for pose set {other:?}; this worker knows test and train"
+                ),
+            };
+            Ok(Arc::new(
+                ServoTask::with_margin(set, spec.margin).context("the master's task spec")?,
+            ))
+        }
+        "sp" => pole(PoleKind::Sp),
+        "dpv" => pole(PoleKind::Dpv),
+        "dpnv" => pole(PoleKind::Dpnv),
+        other => {
+            bail!("the master asks for task {other:?}; this worker knows servo, sp, dpv and dpnv")
+        }
     }
 }
 
@@ -411,6 +428,7 @@ mod tests {
             name: "servo".into(),
             pose_set: pose_set.into(),
             margin,
+            ..Default::default()
         }
     }
 
@@ -436,5 +454,25 @@ mod tests {
             ..spec("test", 0.0)
         };
         assert!(said(other).contains("\"pole\""));
+        let dpnv = |cart_friction| v1::TaskSpec {
+            name: "dpnv".into(),
+            cart_friction,
+            ..Default::default()
+        };
+        let settings = |cart_friction| PoleSettings {
+            cart_friction,
+            bias_input: false,
+        };
+        let built = build_task(&dpnv(true)).unwrap();
+        assert_eq!(
+            built.fingerprint(),
+            PoleTask::new(PoleKind::Dpnv, settings(true)).fingerprint()
+        );
+        assert_ne!(
+            built.fingerprint(),
+            build_task(&dpnv(false)).unwrap().fingerprint(),
+            "the friction switch is part of the task's identity"
+        );
+        assert_eq!(built.inputs(), 3);
     }
 }

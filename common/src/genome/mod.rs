@@ -131,12 +131,21 @@ impl Genome {
     /// The minimal structure: `outputs` linear output neurons (ids 0..outputs), each fed by
     /// every input, all weights 0.
     pub fn minimal(inputs: usize, outputs: usize) -> Result<Self, GenomeError> {
+        Self::minimal_with(inputs, outputs, Activation::Linear)
+    }
+
+    /// The minimal structure with `activation` on its output neurons.
+    pub fn minimal_with(
+        inputs: usize,
+        outputs: usize,
+        activation: Activation,
+    ) -> Result<Self, GenomeError> {
         let mut genes = Vec::with_capacity(outputs * (inputs + 1));
         for o in 0..outputs {
             genes.push(Gene::Neuron {
                 id: o as NeuronId,
                 inputs: inputs as u32,
-                activation: Activation::Linear,
+                activation,
                 weight: 0.0,
             });
             genes.extend((0..inputs).map(|i| Gene::Input {

@@ -225,4 +225,8 @@ impl Optimizer for SelfAdaptiveEs {
     fn iterations(&self) -> u64 {
         self.iterations
     }
+
+    fn lambda(&self) -> usize {
+        self.lambda
+    }
 }

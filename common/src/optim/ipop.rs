@@ -164,4 +164,8 @@ impl Optimizer for Ipop {
     fn iterations(&self) -> u64 {
         self.iterations_before + self.current.iterations()
     }
+
+    fn lambda(&self) -> usize {
+        self.current.lambda()
+    }
 }

@@ -39,6 +39,8 @@ pub enum Termination {
     NoEffectAxis,
     /// A step of 0.2 standard deviations in a coordinate leaves the mean unchanged.
     NoEffectCoord,
+    /// A candidate solved the task (its success rule), which ends the run early.
+    Solved,
 }
 
 impl Termination {
@@ -53,6 +55,7 @@ impl Termination {
             Self::ConditionCov => "condition_cov",
             Self::NoEffectAxis => "no_effect_axis",
             Self::NoEffectCoord => "no_effect_coord",
+            Self::Solved => "solved",
         }
     }
 }
@@ -160,6 +163,8 @@ pub trait Optimizer {
     fn best(&self) -> Option<&Best>;
     fn fevals(&self) -> u64;
     fn iterations(&self) -> u64;
+    /// Candidates the next `ask` returns.
+    fn lambda(&self) -> usize;
 }
 
 /// Checks a `tell` before any state changes.

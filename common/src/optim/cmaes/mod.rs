@@ -354,4 +354,8 @@ impl Optimizer for Cmaes {
     fn iterations(&self) -> u64 {
         self.iterations
     }
+
+    fn lambda(&self) -> usize {
+        self.params.lambda
+    }
 }

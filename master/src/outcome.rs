@@ -1,0 +1,116 @@
+//! A pole run's outcome as a record (`summary.json`): whether and where it solved its
+//! task, the evaluation counts of pole_spec section 8.5, the success tests, the solving
+//! network's size, and every protocol setting a comparison needs (friction, bias input,
+//! start angle), so that no count is ever read without its protocol.
+
+use eant_common::config::RunConfig;
+use eant_common::driver::RunSummary;
+use eant_common::genome::Genome;
+use eant_common::pole::physics::START_ANGLE;
+use serde::Serialize;
+
+/// The size of a network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct NetworkSize {
+    pub neurons: usize,
+    pub hidden: usize,
+    pub weights: usize,
+    pub recurrent_jumpers: usize,
+}
+
+impl NetworkSize {
+    pub fn of(genome: &Genome) -> Self {
+        NetworkSize {
+            neurons: genome.neuron_count(),
+            hidden: genome.neuron_count() - genome.outputs(),
+            weights: genome.weight_count(),
+            recurrent_jumpers: genome
+                .genes()
+                .iter()
+                .filter(|g| matches!(g, eant_common::genome::Gene::Recurrent { .. }))
+                .count(),
+        }
+    }
+}
+
+/// One run's record.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Outcome {
+    pub task: &'static str,
+    pub seed: u64,
+    pub cart_friction: bool,
+    pub bias_input: bool,
+    pub start_angle: f64,
+    pub runs_per_individual: usize,
+    pub solved: bool,
+    /// The spec's [R] count (absent when unsolved).
+    pub evaluations: Option<u64>,
+    pub evaluations_neat_style: Option<u64>,
+    pub evaluations_to_iteration_end: Option<u64>,
+    /// Every evaluation the engine made: to the end of the solving generation, or of the run.
+    pub evaluations_total: u64,
+    pub solved_in_generation: Option<u32>,
+    pub generations: u32,
+    pub long_tests: u64,
+    pub generalization_tests: u64,
+    /// DPNV: the solution's success test.
+    pub long_test_steps: Option<u64>,
+    pub generalization: Option<u32>,
+    /// The solution's network (the best individual's when unsolved).
+    pub network: NetworkSize,
+}
+
+impl Outcome {
+    pub fn of(config: &RunConfig, summary: &RunSummary) -> Self {
+        let solution = summary.solution.as_ref();
+        let test = solution.and_then(|s| s.test);
+        Outcome {
+            task: config.task.name(),
+            seed: config.seed,
+            cart_friction: config.pole.cart_friction,
+            bias_input: config.pole.bias_input,
+            start_angle: START_ANGLE,
+            runs_per_individual: config.runs_per_individual,
+            solved: solution.is_some(),
+            evaluations: solution.map(|s| s.counts.evaluations),
+            evaluations_neat_style: solution.map(|s| s.counts.neat_style),
+            evaluations_to_iteration_end: solution.map(|s| s.counts.to_iteration_end),
+            evaluations_total: summary.fevals,
+            solved_in_generation: solution.map(|s| s.generation),
+            generations: summary.generations,
+            long_tests: summary.tests.long,
+            generalization_tests: summary.tests.generalization,
+            long_test_steps: test.map(|t| t.long_test_steps),
+            generalization: test.and_then(|t| t.generalization),
+            network: NetworkSize::of(solution.map_or(&summary.champion.genome, |s| &s.genome)),
+        }
+    }
+
+    /// One line for a person.
+    pub fn line(&self) -> String {
+        let net = self.network;
+        let size = format!(
+            "{} neurons ({} hidden), {} weights, {} recurrent",
+            net.neurons, net.hidden, net.weights, net.recurrent_jumpers
+        );
+        match self.evaluations {
+            Some(evaluations) => format!(
+                "seed {}: solved in generation {} after {evaluations} evaluations \
+                 (NEAT-style {}, to the iteration's end {}, engine total {}){}; {size}",
+                self.seed,
+                self.solved_in_generation.unwrap_or_default(),
+                self.evaluations_neat_style.unwrap_or_default(),
+                self.evaluations_to_iteration_end.unwrap_or_default(),
+                self.evaluations_total,
+                match self.generalization {
+                    Some(g) => format!(", generalisation {g}/625"),
+                    None => String::new(),
+                },
+            ),
+            None => format!(
+                "seed {}: not solved in {} generations, {} evaluations; best {size}",
+                self.seed, self.generations, self.evaluations_total
+            ),
+        }
+    }
+}
