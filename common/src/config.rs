@@ -672,6 +672,57 @@ mod tests {
     }
 
     #[test]
+    fn a_task_fills_absent_keys_from_its_preset_and_keeps_the_given_ones() {
+        let dpnv = RunConfig::from_toml("task = \"dpnv\"\n").unwrap();
+        assert_eq!(dpnv, RunConfig::preset(TaskName::Dpnv));
+        assert!(dpnv.mutation.add_recurrent_jumper && dpnv.mutation.add_subnetwork);
+        assert_eq!(dpnv.output_activation, Activation::Tanh);
+        assert_eq!((dpnv.cmaes.sigma0, dpnv.cmaes.max_fevals), (1.0, 300));
+        assert!(!dpnv.pole.cart_friction && !dpnv.pole.bias_input);
+        // A nested key keeps its table's other preset values.
+        let tuned = RunConfig::from_toml(
+            "task = \"dpnv\"\n[cmaes]\nmax_fevals = 500\n[pole]\ncart_friction = true\n",
+        )
+        .unwrap();
+        assert_eq!((tuned.cmaes.max_fevals, tuned.cmaes.sigma0), (500, 1.0));
+        assert!(tuned.pole.cart_friction && tuned.mutation.add_recurrent_jumper);
+        assert_eq!(RunConfig::from_toml(&tuned.to_toml()).unwrap(), tuned);
+        // The command line's task wins over the file's, with its own preset.
+        let dpv =
+            RunConfig::from_toml_for("task = \"dpnv\"\nseed = 4\n", Some(TaskName::Dpv)).unwrap();
+        assert_eq!((dpv.task, dpv.seed), (TaskName::Dpv, 4));
+        assert!(!dpv.mutation.add_recurrent_jumper);
+        assert_eq!(dpv.cmaes.max_fevals, 2_000);
+        // The servo task's defaults are the paper's, as before.
+        assert_eq!(RunConfig::preset(TaskName::Servo3), RunConfig::default());
+        assert_eq!(
+            RunConfig::from_toml("task = \"servo3\"\n").unwrap(),
+            RunConfig::default()
+        );
+    }
+
+    #[test]
+    fn pole_task_keys_are_checked() {
+        let unknown = refused("task = \"cartpole\"\n");
+        assert!(
+            unknown.contains("cartpole") && unknown.contains("dpnv"),
+            "{unknown}"
+        );
+        let margin = refused("task = \"dpv\"\nfitness_margin = 0.03\n");
+        assert!(
+            margin.contains("fitness_set") && margin.contains("pole"),
+            "{margin}"
+        );
+        let pole_key = refused("task = \"dpv\"\n[pole]\nfriction = true\n");
+        assert!(pole_key.contains("friction"), "{pole_key}");
+        let not_a_string = refused("task = 3\n");
+        assert!(not_a_string.contains("task"), "{not_a_string}");
+        for task in TaskName::ALL {
+            assert_eq!(TaskName::from_name(task.name()), Some(task));
+        }
+    }
+
+    #[test]
     fn differences_name_every_differing_key_with_both_values() {
         let base = RunConfig::default();
         assert!(base.differences(&base.clone()).is_empty());

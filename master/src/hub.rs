@@ -345,3 +345,92 @@ fn check_solved(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eant_common::genome::Genome;
+    use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
+    use eant_common::task::{QuadraticTask, SuccessTest};
+
+    fn claim(test: Option<SuccessTest>) -> Solved {
+        Solved {
+            iteration: 3,
+            index: 0,
+            test,
+        }
+    }
+
+    /// A DPNV solution the engine found (seed 3 of experiments/dpnv.toml): a tanh output
+    /// with a self-loop.
+    fn dpnv_solution() -> Genome {
+        Genome::from_json(
+            r#"{"format":"eant-genome/1","inputs":3,"outputs":1,"genes":[
+            {"neuron":{"id":0,"inputs":4,"activation":"tanh"},"weight":0.0},
+            {"recurrent":0,"weight":-1.2473080018011162},
+            {"input":0,"weight":-0.4513681484082284},
+            {"input":1,"weight":-3.897720971132341},
+            {"input":2,"weight":4.660541747995361}]}"#,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn solved_claims_are_checked_against_the_tasks_own_rule() {
+        let dpv = PoleTask::new(PoleKind::Dpv, PoleSettings::default());
+        let minimal = Genome::minimal(6, 1).unwrap();
+        let mut evaluator = dpv.evaluator(&minimal).unwrap();
+        let zeros = vec![0.0; 6];
+        assert!(check_solved(evaluator.as_mut(), &zeros, 0.0, &claim(None)).is_ok());
+        let said = check_solved(evaluator.as_mut(), &zeros, 99_978.0, &claim(None)).unwrap_err();
+        assert!(said.contains("99978"), "{said}");
+
+        let servo_like = QuadraticTask {
+            inputs: 2,
+            outputs: 1,
+        };
+        let mut evaluator = servo_like
+            .evaluator(&Genome::minimal(2, 1).unwrap())
+            .unwrap();
+        let said = check_solved(evaluator.as_mut(), &[0.0; 2], 0.0, &claim(None)).unwrap_err();
+        assert!(said.contains("no success rule"), "{said}");
+
+        let dpnv = PoleTask::new(PoleKind::Dpnv, PoleSettings::default());
+        let solution = dpnv_solution();
+        let truth = dpnv.assess_genome(&solution).unwrap();
+        assert!(truth.solved, "{truth:?}");
+        let honest = SuccessTest {
+            long_test_steps: 100_000,
+            generalization: truth.generalization,
+            passed: true,
+        };
+        let mut evaluator = dpnv.evaluator(&solution).unwrap();
+        let weights = solution.weights();
+        assert!(
+            check_solved(
+                evaluator.as_mut(),
+                &weights,
+                truth.error,
+                &claim(Some(honest))
+            )
+            .is_ok()
+        );
+        let inflated = SuccessTest {
+            generalization: truth.generalization.map(|g| g + 1),
+            ..honest
+        };
+        let said = check_solved(
+            evaluator.as_mut(),
+            &weights,
+            truth.error,
+            &claim(Some(inflated)),
+        )
+        .unwrap_err();
+        assert!(said.contains("success test"), "{said}");
+        let untested = check_solved(evaluator.as_mut(), &[0.0; 4], 1.0, &claim(Some(honest)));
+        assert!(
+            untested.is_err(),
+            "weights that do not balance are no solution"
+        );
+    }
+}

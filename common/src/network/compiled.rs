@@ -442,6 +442,99 @@ mod tests {
         );
     }
 
+    /// A recurrent genome with a self-loop on a hidden neuron, one on the output, a
+    /// recurrent jumper from a neuron later in the genome (deeper) and one from an
+    /// earlier neuron: `N0 tanh | I0 | JR2 | N1 tanh | I1 | JR1 | N2 tanh | I2 | JR0 | JR0`.
+    fn recurrent_example() -> Genome {
+        let neuron = |id, inputs, weight| Gene::Neuron {
+            id,
+            inputs,
+            activation: Activation::Tanh,
+            weight,
+        };
+        let genes = vec![
+            neuron(0, 4, 0.0),
+            Gene::Input {
+                index: 0,
+                weight: 0.9,
+            },
+            Gene::Recurrent {
+                source: 2,
+                weight: -0.7,
+            },
+            neuron(1, 3, 1.3),
+            Gene::Input {
+                index: 1,
+                weight: -1.1,
+            },
+            Gene::Recurrent {
+                source: 1,
+                weight: 0.8,
+            },
+            neuron(2, 2, 0.6),
+            Gene::Input {
+                index: 2,
+                weight: 1.7,
+            },
+            Gene::Recurrent {
+                source: 0,
+                weight: -1.2,
+            },
+            Gene::Recurrent {
+                source: 0,
+                weight: 0.45,
+            },
+        ];
+        Genome::new(3, 1, genes).unwrap()
+    }
+
+    #[test]
+    fn recurrent_jumpers_agree_with_the_interpreter_over_1000_steps_and_reset_restores_step_one() {
+        let g = recurrent_example();
+        let net = CompiledNetwork::new(&g);
+        assert!(net.is_recurrent());
+        let mut ws = Workspace::new(&net, 1);
+        let mut reference = Interpreter::new(&g);
+        let input = |t: usize| {
+            let t = t as f64;
+            [
+                (0.1 * t).sin(),
+                (0.037 * t).cos() * 1.5,
+                0.2 - (0.011 * t).sin(),
+            ]
+        };
+        let params = g.weights();
+        let mut first = None;
+        let mut distinct = std::collections::BTreeSet::new();
+        for t in 0..1000 {
+            ws.set_inputs(&input(t)).unwrap();
+            net.evaluate(&params, &mut ws).unwrap();
+            let compiled = net.output(&ws, 0)[0];
+            let interpreted = reference.step(&input(t)).unwrap()[0];
+            assert_eq!(compiled.to_bits(), interpreted.to_bits(), "step {t}");
+            first.get_or_insert(compiled);
+            distinct.insert(compiled.to_bits());
+        }
+        assert!(
+            distinct.len() > 900,
+            "the state moves: {} values",
+            distinct.len()
+        );
+        // The same input after 1000 steps gives another output: the state matters.
+        ws.set_inputs(&input(0)).unwrap();
+        net.evaluate(&params, &mut ws).unwrap();
+        assert_ne!(net.output(&ws, 0)[0], first.unwrap());
+        ws.reset();
+        reference.reset();
+        net.evaluate(&params, &mut ws).unwrap();
+        assert_eq!(
+            net.output(&ws, 0)[0],
+            first.unwrap(),
+            "reset restores step one"
+        );
+        assert_eq!(reference.step(&input(0)).unwrap()[0], first.unwrap());
+    }
+
     #[test]
     fn weights_come_with_each_call() {
         let g = Genome::minimal(2, 2).unwrap();
