@@ -51,6 +51,8 @@ pub struct Workspace {
     values: Vec<f64>,
     /// Each connection's weight for the current call, gathered once per call.
     weights: Vec<f64>,
+    /// `weights` holds a checked weight vector.
+    prepared: bool,
 }
 
 impl Workspace {
@@ -64,6 +66,7 @@ impl Workspace {
             recurrent: network.recurrent,
             values,
             weights: vec![0.0; network.connections.len()],
+            prepared: false,
         }
     }
 
@@ -209,6 +212,15 @@ impl CompiledNetwork {
         ws: &mut Workspace,
         kernel: Kernel,
     ) -> Result<(), NetworkError> {
+        self.prepare(params, ws)?;
+        self.step(ws, kernel);
+        Ok(())
+    }
+
+    /// Checks `ws` and `params` and loads the weights into `ws`, for
+    /// [`evaluate_prepared`](Self::evaluate_prepared): an episodic task steps one weight
+    /// vector through thousands of inputs, and needs the checks and the gathering once.
+    pub fn prepare(&self, params: &[f64], ws: &mut Workspace) -> Result<(), NetworkError> {
         let lanes = ws.lanes;
         if ws.neurons != self.neurons.len()
             || ws.inputs != self.inputs
@@ -231,6 +243,28 @@ impl CompiledNetwork {
         for (w, c) in ws.weights.iter_mut().zip(&self.connections) {
             *w = params[c.param as usize];
         }
+        ws.prepared = true;
+        Ok(())
+    }
+
+    /// One step with the weights of the last [`prepare`](Self::prepare) on `ws`, which
+    /// must have been made for this network: the same bits as `evaluate`.
+    pub fn evaluate_prepared(&self, ws: &mut Workspace) -> Result<(), NetworkError> {
+        if !ws.prepared || ws.weights.len() != self.connections.len() {
+            return Err(NetworkError::NotPrepared);
+        }
+        // One lane gains nothing from wide registers, and skips the dispatch.
+        let kernel = if ws.lanes == 1 {
+            Kernel::Portable
+        } else {
+            Kernel::Auto
+        };
+        self.step(ws, kernel);
+        Ok(())
+    }
+
+    fn step(&self, ws: &mut Workspace, kernel: Kernel) {
+        let lanes = ws.lanes;
         let base = self.neuron_base();
         let Workspace {
             values, weights, ..
@@ -241,7 +275,6 @@ impl CompiledNetwork {
             let (above, current) = values.split_at_mut(base * lanes);
             above[(self.inputs + 1) * lanes..][..n].copy_from_slice(&current[..n]);
         }
-        Ok(())
     }
 
     /// Computes every neuron's row, on the fastest kernel this CPU has unless told otherwise.

@@ -23,6 +23,8 @@ pub enum NetworkError {
     },
     #[error("the network has {expected} parameters, got {found}")]
     ParameterCount { expected: usize, found: usize },
+    #[error("the workspace has no weights yet: prepare it first")]
+    NotPrepared,
     #[error(
         "the workspace was made for {ws_neurons} neurons × {ws_lanes} lanes, not {neurons} × {lanes}"
     )]

@@ -248,16 +248,13 @@ impl Controller for InterpretedController<'_> {
 pub struct CompiledController<'n> {
     net: &'n CompiledNetwork,
     ws: Workspace,
-    params: &'n [f64],
 }
 
 impl<'n> CompiledController<'n> {
-    pub fn new(net: &'n CompiledNetwork, params: &'n [f64]) -> Self {
-        CompiledController {
-            net,
-            ws: Workspace::new(net, 1),
-            params,
-        }
+    pub fn new(net: &'n CompiledNetwork, params: &[f64]) -> Result<Self, TaskError> {
+        let mut ws = Workspace::new(net, 1);
+        net.prepare(params, &mut ws)?;
+        Ok(CompiledController { net, ws })
     }
 }
 
@@ -267,9 +264,8 @@ impl Controller for CompiledController<'_> {
     }
 
     fn act(&mut self, inputs: &[f64]) -> f64 {
-        // Shapes are fixed at construction and checked by the evaluator.
-        if self.ws.set_inputs(inputs).is_err()
-            || self.net.evaluate(self.params, &mut self.ws).is_err()
+        // The shapes were checked when the weights were prepared.
+        if self.ws.set_inputs(inputs).is_err() || self.net.evaluate_prepared(&mut self.ws).is_err()
         {
             return 0.0;
         }
@@ -283,16 +279,9 @@ struct PoleEvaluator<'t> {
 }
 
 impl PoleEvaluator<'_> {
-    fn check(&self, params: &[f64]) -> Result<(), TaskError> {
+    fn controller(&self, params: &[f64]) -> Result<CompiledController<'_>, TaskError> {
         check_finite(params)?;
-        if params.len() != self.net.param_count() {
-            return Err(crate::network::NetworkError::ParameterCount {
-                expected: self.net.param_count(),
-                found: params.len(),
-            }
-            .into());
-        }
-        Ok(())
+        CompiledController::new(&self.net, params)
     }
 }
 
@@ -302,10 +291,7 @@ impl Evaluator for PoleEvaluator<'_> {
     }
 
     fn error(&mut self, params: &[f64]) -> Result<f64, TaskError> {
-        self.check(params)?;
-        let episode = self
-            .task
-            .episode(&mut CompiledController::new(&self.net, params));
+        let episode = self.task.episode(&mut self.controller(params)?);
         Ok(self.task.fitness_and_error(&episode).1)
     }
 
@@ -317,10 +303,7 @@ impl Evaluator for PoleEvaluator<'_> {
     }
 
     fn success_test(&mut self, params: &[f64]) -> Result<Option<SuccessTest>, TaskError> {
-        self.check(params)?;
-        Ok(self
-            .task
-            .success_test(&mut CompiledController::new(&self.net, params)))
+        Ok(self.task.success_test(&mut self.controller(params)?))
     }
 }
 
