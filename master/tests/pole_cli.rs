@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
+use eant_tests::cluster::Master;
 use eant_tests::{generations_without_time, master, scratch};
 
 fn ok(out: Output) -> Output {
@@ -255,4 +256,43 @@ fn pole_commands_refuse_bad_input_naming_it() {
     assert!(said.contains("servo"), "{said}");
     let said = refused(master(&["run", "--task", "cartpole"]));
     assert!(said.contains("cartpole"), "{said}");
+}
+
+#[test]
+fn a_killed_pole_run_resumes_to_the_same_solution_and_counts() {
+    // Seed 56 solves DPNV in generation 2, so a kill after generation 0's checkpoint
+    // usually lands before the solution; if the run got there first, the resume must
+    // still report it.
+    let config = scratch("dpnv-resume.toml", "task = \"dpnv\"\nseed = 56\n");
+    let reference = out_dir("dpnv-reference");
+    ok(master(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        reference.to_str().unwrap(),
+        "--in-process",
+    ]));
+    let out = out_dir("dpnv-killed");
+    let mut run = Master::start(&config, &out, &["--workers", "2", "--threads", "2"]);
+    run.wait_for_checkpoint(1);
+    run.kill();
+    ok(master(&[
+        "run",
+        "--resume",
+        out.to_str().unwrap(),
+        "--listen",
+        "127.0.0.1:0",
+    ]));
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(summary, read_json(&reference.join("summary.json")));
+    assert_eq!(summary["solved_in_generation"], 2, "{summary}");
+    assert_eq!(
+        std::fs::read(out.join("solution.json")).unwrap(),
+        std::fs::read(reference.join("solution.json")).unwrap()
+    );
+    assert_eq!(
+        generations_without_time(&out),
+        generations_without_time(&reference)
+    );
 }
