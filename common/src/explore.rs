@@ -548,6 +548,47 @@ fn check_snapshot(config: &RunConfig, initial: &Genome, snapshot: &Snapshot) -> 
             return Err(format!("{who}: ranked after a worse individual"));
         }
     }
+    if let Some(solution) = &snapshot.solution {
+        check_solution(initial, snapshot, solution)?;
+    }
+    Ok(())
+}
+
+/// Why a saved solution is not one this run could have found, if it is not.
+fn check_solution(initial: &Genome, snapshot: &Snapshot, s: &Solution) -> Result<(), String> {
+    let shape = (s.genome.inputs(), s.genome.outputs());
+    if shape != (initial.inputs(), initial.outputs()) {
+        return Err(format!(
+            "the solution has {} inputs and {} outputs; the run's networks have {} and {}",
+            shape.0,
+            shape.1,
+            initial.inputs(),
+            initial.outputs()
+        ));
+    }
+    if !(s.error.is_finite() && s.error >= 0.0) {
+        return Err(format!(
+            "the solution's error {} is not a finite e ≥ 0",
+            s.error
+        ));
+    }
+    if s.generation >= snapshot.generation || s.individual >= snapshot.next_id {
+        return Err(format!(
+            "the solution (generation {}, individual {}) is not from a finished generation",
+            s.generation, s.individual
+        ));
+    }
+    let c = &s.counts;
+    let ordered = c.neat_style <= c.to_iteration_end
+        && c.to_iteration_end <= s.fevals_to_generation_end
+        && s.fevals_to_generation_end <= snapshot.fevals
+        && (c.evaluations == c.neat_style || c.evaluations == c.to_iteration_end);
+    if !ordered {
+        return Err(format!(
+            "the solution's counts {c:?} (generation total {}, run total {}) are inconsistent",
+            s.fevals_to_generation_end, snapshot.fevals
+        ));
+    }
     Ok(())
 }
 
@@ -818,6 +859,63 @@ mod tests {
                 s.population.extend(std::iter::repeat_n(extra, 6));
             },
             "more than max_population = 6",
+        );
+        // A saved solution must be one this run could have found; a run with one is over.
+        let solution = Solution {
+            generation: 1,
+            individual: good.population[0].id,
+            run: 0,
+            genome: good.population[0].genome.clone(),
+            error: good.population[0].error,
+            test: None,
+            counts: SolutionCounts {
+                evaluations: 40,
+                neat_style: 40,
+                to_iteration_end: 45,
+            },
+            fevals_to_generation_end: good.fevals,
+        };
+        let with = |solution: &Solution| {
+            let solution = solution.clone();
+            move |s: &mut Snapshot| s.solution = Some(solution.clone())
+        };
+        let solved = {
+            let mut s = good.clone();
+            with(&solution)(&mut s);
+            Exploration::resume(config(), initial.clone(), s).unwrap()
+        };
+        assert!(solved.is_finished());
+        assert_eq!(solved.solution(), Some(&solution));
+        refused(
+            &with(&Solution {
+                genome: Genome::minimal(2, 2).unwrap(),
+                ..solution.clone()
+            }),
+            "the solution has 2 inputs",
+        );
+        refused(
+            &with(&Solution {
+                generation: 2,
+                ..solution.clone()
+            }),
+            "not from a finished generation",
+        );
+        refused(
+            &with(&Solution {
+                counts: SolutionCounts {
+                    evaluations: 41,
+                    ..solution.counts
+                },
+                ..solution.clone()
+            }),
+            "inconsistent",
+        );
+        refused(
+            &with(&Solution {
+                fevals_to_generation_end: good.fevals + 1,
+                ..solution.clone()
+            }),
+            "inconsistent",
         );
         // A finished run resumes as finished.
         let done = Exploration::resume(

@@ -145,6 +145,21 @@ fn the_reference_controllers_match_row_for_row_and_in_their_totals() {
     assert!(a.solved && a.error == 0.0);
     let on = task(PoleKind::Dpv, true).assess(&mut LinearTanh(w.clone()));
     assert_eq!(on.steps, dpv["steps_friction_on"].as_u64().unwrap());
+    // The state after all 100,000 steps, bit for bit.
+    let mut s = STANDARD_START;
+    let mut inputs = [0.0; 6];
+    let mut controller = LinearTanh(w.clone());
+    for _ in 0..100_000 {
+        off.kind().observe().write(&s, &mut inputs);
+        let o = (controller.act(&inputs) + 1.0) / 2.0;
+        off.physics().control_step(o, &mut s);
+        assert!(!off.physics().failed(&s));
+    }
+    assert_bits(
+        &s,
+        &state(&dpv["state_after_100000_friction_off"]),
+        "after 100,000 steps",
+    );
 
     let dpnv = &fixture["dpnv_delay_linear"];
     let w = floats(&dpnv["w"]);
@@ -168,15 +183,17 @@ fn the_reference_controllers_match_row_for_row_and_in_their_totals() {
             "{key}"
         );
         let jiggle = expect["jiggle_sum_last100"].as_f64().unwrap();
-        assert!(
-            (episode.jiggle - jiggle).abs() <= 1e-12 * jiggle,
+        assert_eq!(
+            episode.jiggle.to_bits(),
+            jiggle.to_bits(),
             "{key}: J {}",
             episode.jiggle
         );
         let a = t.assess(&mut delay());
         let fitness = expect["gruau_fitness"].as_f64().unwrap();
-        assert!(
-            (a.fitness - fitness).abs() <= 1e-9 * fitness,
+        assert_eq!(
+            a.fitness.to_bits(),
+            fitness.to_bits(),
             "{key}: f {}",
             a.fitness
         );

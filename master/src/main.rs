@@ -193,9 +193,9 @@ enum Command {
         /// The task to evaluate on.
         #[arg(long, value_enum, default_value = "servo3")]
         task: TaskArg,
-        /// Servo: the pose set.
-        #[arg(long, value_enum, default_value = "test")]
-        set: Set,
+        /// Servo: the pose set (default: test).
+        #[arg(long, value_enum)]
+        set: Option<Set>,
         /// Pole: Coulomb friction on the cart.
         #[arg(long)]
         cart_friction: bool,
@@ -375,28 +375,31 @@ fn run(cli: Cli) -> Result<()> {
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
         Command::Eval {
             genome,
-            task: TaskArg::Servo3,
-            set,
-            json,
-            ..
-        } => tools::eval(&genome, set.into(), json)?,
-        Command::Eval {
-            genome,
             task,
+            set,
             cart_friction,
             bias_input,
             json,
-            ..
-        } => {
-            let kind = TaskName::from(task)
-                .pole()
-                .expect("servo3 is matched above");
-            let settings = eant_common::pole::PoleSettings {
-                cart_friction,
-                bias_input,
-            };
-            tools::eval_pole(&genome, kind, settings, json)?
-        }
+        } => match TaskName::from(task).pole() {
+            None => {
+                if cart_friction || bias_input {
+                    anyhow::bail!(
+                        "--cart-friction and --bias-input are for the pole tasks (--task sp|dpv|dpnv)"
+                    );
+                }
+                tools::eval(&genome, set.unwrap_or(Set::Test).into(), json)?
+            }
+            Some(kind) => {
+                if set.is_some() {
+                    anyhow::bail!("--set chooses the servo task's poses; a pole task has none");
+                }
+                let settings = eant_common::pole::PoleSettings {
+                    cart_friction,
+                    bias_input,
+                };
+                tools::eval_pole(&genome, kind, settings, json)?
+            }
+        },
         Command::Seeds {
             config,
             task,

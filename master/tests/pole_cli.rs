@@ -254,6 +254,17 @@ fn pole_commands_refuse_bad_input_naming_it() {
     assert!(said.contains("fitness_set"), "{said}");
     let said = refused(master(&["seeds", "--task", "servo3", "--seeds", "1"]));
     assert!(said.contains("servo"), "{said}");
+    let said = refused(master(&["eval", file.to_str().unwrap(), "--bias-input"]));
+    assert!(said.contains("pole tasks"), "{said}");
+    let said = refused(master(&[
+        "eval",
+        file.to_str().unwrap(),
+        "--task",
+        "dpnv",
+        "--set",
+        "train",
+    ]));
+    assert!(said.contains("--set"), "{said}");
     let said = refused(master(&["run", "--task", "cartpole"]));
     assert!(said.contains("cartpole"), "{said}");
 }
