@@ -85,7 +85,8 @@ async fn stop_signal() {
     let _ = tokio::signal::ctrl_c().await;
 }
 
-/// Runs EANT on the cluster until the configuration's stop.
+/// Runs EANT on the cluster until the configuration's stop, on a multi-threaded runtime
+/// (the reporter's blocking work runs in `block_in_place`).
 pub async fn run(
     task: Arc<dyn Task>,
     spec: v1::TaskSpec,
@@ -218,8 +219,14 @@ pub async fn run(
         let champion = exploration
             .champion()
             .expect("a finished generation has a population");
-        reporter.generation(&report, started.elapsed().as_secs_f64(), champion)?;
-        reporter.checkpoint(&exploration.snapshot()?)?;
+        // Scoring the champion (a pole task's success test is up to 725,000 control
+        // steps) and the checkpoint's fsync are blocking work: tell the runtime, so that
+        // leases and heartbeats keep being served meanwhile. The runtime is multi-threaded.
+        let snapshot = exploration.snapshot()?;
+        tokio::task::block_in_place(|| {
+            reporter.generation(&report, started.elapsed().as_secs_f64(), champion)?;
+            reporter.checkpoint(&snapshot)
+        })?;
     }
     hub.finish();
     for name in ["", "eant.v1.Coordinator"] {
