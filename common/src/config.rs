@@ -463,6 +463,19 @@ impl RunConfig {
                          a pole task has none",
             });
         }
+        if self.task.pole().is_some() && self.output_activation == Activation::Sigmoid {
+            return Err(ConfigError::Unsupported {
+                key: "output_activation",
+                reason: "a pole task maps an output y to o = (y + 1)/2; a sigmoid's (0, 1) \
+                         could only push one way (use tanh or linear)",
+            });
+        }
+        if self.task == TaskName::Sp && self.pole.cart_friction {
+            return Err(ConfigError::Unsupported {
+                key: "pole.cart_friction",
+                reason: "the single pole (Wieland/RK4) has no cart friction in the spec",
+            });
+        }
         check_at_least("generations", self.generations.into(), 1, "[1, ∞)")?;
         if let Some(target) = self.target_error
             && !(target.is_finite() && target >= 0.0)
@@ -715,6 +728,10 @@ mod tests {
         );
         let pole_key = refused("task = \"dpv\"\n[pole]\nfriction = true\n");
         assert!(pole_key.contains("friction"), "{pole_key}");
+        let sigmoid = refused("task = \"dpv\"\noutput_activation = \"sigmoid\"\n");
+        assert!(sigmoid.contains("output_activation"), "{sigmoid}");
+        let sp = refused("task = \"sp\"\n[pole]\ncart_friction = true\n");
+        assert!(sp.contains("pole.cart_friction"), "{sp}");
         let not_a_string = refused("task = 3\n");
         assert!(not_a_string.contains("task"), "{not_a_string}");
         for task in TaskName::ALL {

@@ -32,19 +32,22 @@ pub fn first_solution(runs: &[&RunResult], before: u64) -> Option<(usize, Solved
         .enumerate()
         .filter_map(|(i, r)| r.solved.map(|s| (i, s)))
         .min_by_key(|&(i, s)| (s.iteration, i))?;
-    // Evaluations of run `r` in iterations 0..=k.
-    let through = |r: &RunResult, k: u64| r.fevals.min(1 + k * r.lambda);
+    // Evaluations of run `r` in iterations 0..=k (saturating: the master checks every
+    // result's accounting, but the arithmetic must not wrap whatever it is given).
+    let through =
+        |r: &RunResult, k: u64| r.fevals.min(k.saturating_mul(r.lambda).saturating_add(1));
     let until = |r: &RunResult| match at.iteration {
         0 => 0,
         k => through(r, k - 1),
     };
-    let earlier: u64 = runs.iter().map(|r| until(r)).sum();
-    let same_iteration_before: u64 = runs[..winner]
+    let sum = |values: &mut dyn Iterator<Item = u64>| values.fold(0u64, u64::saturating_add);
+    let earlier = sum(&mut runs.iter().map(|r| until(r)));
+    let same_iteration_before = sum(&mut runs[..winner]
         .iter()
-        .map(|r| through(r, at.iteration) - until(r))
-        .sum();
-    let neat_style = before + earlier + same_iteration_before + at.index + 1;
-    let to_iteration_end = before + runs.iter().map(|r| through(r, at.iteration)).sum::<u64>();
+        .map(|r| through(r, at.iteration).saturating_sub(until(r))));
+    let neat_style = sum(&mut [before, earlier, same_iteration_before, at.index, 1].into_iter());
+    let to_iteration_end =
+        before.saturating_add(sum(&mut runs.iter().map(|r| through(r, at.iteration))));
     let evaluations = match at.test {
         Some(_) => to_iteration_end,
         None => neat_style,

@@ -4,12 +4,12 @@
 
 use eant_common::config::{RunConfig, TaskName};
 use eant_common::driver::{MemoryReporter, run_in_process};
-use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult};
+use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult, Solved};
 use eant_common::genome::{Activation, Gene, Genome};
 use eant_common::optim::Termination;
 use eant_common::optim::cmaes::default_lambda;
 use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
-use eant_common::task::{QuadraticTask, Task};
+use eant_common::task::{QuadraticTask, SuccessRule, SuccessTest, Task};
 
 fn job(config: &RunConfig, genome: Genome, seed: u64) -> ExploitJob {
     ExploitJob {
@@ -65,6 +65,28 @@ fn a_dpv_run_stops_at_its_first_balancing_candidate() {
         let a = task.assess_genome(&genome).unwrap();
         assert!(a.solved && a.steps == 100_000 && a.error == 0.0, "{a:?}");
     }
+    // What a run records is what the master's accounting check expects, and only that.
+    let job = job(&config, minimal, 5);
+    for r in &results {
+        r.check_accounting(&job, SuccessRule::ZeroError).unwrap();
+        assert!(r.check_accounting(&job, SuccessRule::None).is_ok() != r.solved.is_some());
+    }
+    let solved = solved[0];
+    let with_test = RunResult {
+        solved: solved.solved.map(|s| Solved {
+            test: Some(SuccessTest {
+                long_test_steps: 100_000,
+                generalization: Some(625),
+                passed: true,
+            }),
+            ..s
+        }),
+        ..solved.clone()
+    };
+    let said = with_test
+        .check_accounting(&job, SuccessRule::ZeroError)
+        .unwrap_err();
+    assert!(said.contains("rule"), "{said}");
 }
 
 #[test]
@@ -91,6 +113,17 @@ fn a_dpnv_run_stops_after_the_iteration_whose_best_passes_the_success_test() {
         assert!(test.generalization.is_some_and(|g| g >= 200));
         // Every candidate of the solving iteration was evaluated, none after.
         assert_eq!(r.fevals, 1 + at.iteration * r.lambda);
+        let dpnv_job = job(&config, structure.clone(), 8);
+        r.check_accounting(&dpnv_job, SuccessRule::Tested).unwrap();
+        let untested = RunResult {
+            solved: Some(Solved { test: None, ..at }),
+            ..r.clone()
+        };
+        assert!(
+            untested
+                .check_accounting(&dpnv_job, SuccessRule::Tested)
+                .is_err()
+        );
         let genome = structure.with_weights(&r.weights).unwrap();
         let a = task.assess_genome(&genome).unwrap();
         assert!(a.solved);

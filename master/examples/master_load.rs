@@ -132,10 +132,11 @@ async fn simulated_worker(address: String, index: usize, task: Arc<dyn Task>) ->
                         run,
                         weights: weights.clone(),
                         error,
+                        // Only the start point, as a run stopped at once would.
                         fevals: 1,
-                        iterations: 1,
+                        iterations: 0,
                         termination: Termination::MaxFevals,
-                        lambda: 1,
+                        lambda: job.lambda(),
                         solved: None,
                         tests: Default::default(),
                     })

@@ -308,10 +308,23 @@ impl Hub {
                     "run {i} claims error {claimed}; the master computes {truth}"
                 ));
             }
-            if let Some(solved) = &result.solved {
-                check_solved(evaluator.as_mut(), &result.weights, truth, solved).map_err(
-                    |reason| format!("run {i} claims to have solved the task: {reason}"),
-                )?;
+            let rule = evaluator.success_rule();
+            result
+                .check_accounting(job, rule)
+                .map_err(|reason| format!("run {i}: {reason}"))?;
+            match &result.solved {
+                Some(solved) => check_solved(evaluator.as_mut(), &result.weights, truth, solved)
+                    .map_err(|reason| {
+                        format!("run {i} claims to have solved the task: {reason}")
+                    })?,
+                // A run stops at its first error-0 candidate: one it kept going past would
+                // be a solution lost.
+                None if rule == SuccessRule::ZeroError && truth == 0.0 => {
+                    return Err(format!(
+                        "run {i} has error 0 but does not claim the solution"
+                    ));
+                }
+                None => {}
             }
             verified.push(RunResult {
                 error: truth,
@@ -373,6 +386,66 @@ mod tests {
             {"input":2,"weight":4.660541747995361}]}"#,
         )
         .unwrap()
+    }
+
+    #[test]
+    fn verification_refuses_results_whose_accounting_or_solution_is_wrong() {
+        use eant_common::config::{RunConfig, TaskName};
+        use eant_common::exploit::{ExploitJob, ExploitSettings};
+        use eant_proto::convert::result_to_wire;
+
+        let config = RunConfig::preset(TaskName::Dpv);
+        let task: Arc<dyn Task> = Arc::new(PoleTask::new(PoleKind::Dpv, PoleSettings::default()));
+        let hub = Hub::new(
+            "verify".into(),
+            Arc::clone(&task),
+            v1::TaskSpec::default(),
+            HubSettings::for_lease(Duration::from_secs(10)),
+        );
+        let job = ExploitJob {
+            generation: 0,
+            individual: 0,
+            parent: None,
+            genome: Genome::minimal_with(6, 1, config.output_activation).unwrap(),
+            settings: ExploitSettings::from_config(&config),
+            run_seed: 5,
+        };
+        let honest: Vec<RunResult> = (0..3)
+            .map(|r| job.run_one(task.as_ref(), r).unwrap())
+            .collect();
+        let solved = honest
+            .iter()
+            .position(|r| r.solved.is_some())
+            .expect("seed 5 solves");
+        let wire = |results: &[RunResult]| results.iter().map(result_to_wire).collect::<Vec<_>>();
+        assert_eq!(hub.verify(&job, &wire(&honest)).unwrap(), honest);
+        let refused = |edit: &dyn Fn(&mut RunResult), says: &str| {
+            let mut results = honest.clone();
+            edit(&mut results[solved]);
+            let err = hub.verify(&job, &wire(&results)).unwrap_err();
+            assert!(err.contains(says), "{err}");
+        };
+        refused(&|r| r.lambda += 1, "λ");
+        refused(&|r| r.fevals += 1, "do not fit");
+        refused(
+            &|r| {
+                let s = r.solved.as_mut().unwrap();
+                s.iteration -= 1;
+            },
+            "do not fit",
+        );
+        refused(&|r| r.tests.long = 3, "success tests");
+        // A solution kept quiet would be lost.
+        // A solution kept quiet (with the accounting of a run that finished its
+        // iteration) would be lost.
+        refused(
+            &|r| {
+                r.solved = None;
+                r.fevals = 1 + r.iterations * r.lambda;
+                r.termination = eant_common::optim::Termination::TolFun;
+            },
+            "does not claim",
+        );
     }
 
     #[test]

@@ -440,7 +440,8 @@ mod tests {
             run: 0,
             weights: vec![1.0],
             error: 0.0,
-            fevals: 40,
+            // The start, 3 iterations of 10, then candidates 0..=9 of iteration 4.
+            fevals: 41,
             iterations: 4,
             termination: v1::Termination::Solved as i32,
             lambda: 10,

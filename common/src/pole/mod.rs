@@ -118,6 +118,13 @@ impl PoleTask {
             physics::TRACK_LIMIT,
             physics::POLE_FAILURE_ANGLE,
             physics::START_ANGLE,
+            physics::SINGLE_POLE_FAILURE_ANGLE,
+            physics::RK4_STEPS_PER_ACTION as f64,
+            LONG_STEPS as f64,
+            GRUAU_STEPS as f64,
+            GENERALIZATION_PASS as f64,
+            GENERALIZATION_WIN as f64,
+            JIGGLE_WINDOW as f64,
             BIAS_INPUT,
         ] {
             h.f64(v);

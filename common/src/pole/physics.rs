@@ -152,10 +152,11 @@ impl Physics {
     }
 
     /// Whether `state` is outside the track or a pole is past its failure angle (the
-    /// comparisons are strict: a value on a bound is still inside).
+    /// comparisons are strict: a value on a bound is still inside). A NaN is outside: a
+    /// controller whose output is NaN must not balance forever.
     #[inline]
     pub fn failed(&self, s: &State) -> bool {
-        let outside = |v: f64, limit: f64| v < -limit || v > limit;
+        let outside = |v: f64, limit: f64| !(-limit..=limit).contains(&v);
         if self.double {
             outside(s[0], TRACK_LIMIT)
                 || outside(s[2], POLE_FAILURE_ANGLE)
@@ -242,6 +243,14 @@ mod tests {
         assert!(!p.failed(&s));
         s[4] = -0.6284;
         assert!(p.failed(&s));
+        let mut s = STANDARD_START;
+        s[1] = f64::NAN;
+        assert!(!p.failed(&s), "only positions and angles are bounded");
+        s[0] = f64::NAN;
+        assert!(p.failed(&s), "a NaN position is a failure");
+        let mut s = STANDARD_START;
+        p.control_step(f64::NAN, &mut s);
+        assert!(p.failed(&s), "a NaN output fails at once");
         let single = Physics::single_pole();
         let mut s = STANDARD_START;
         s[2] = 0.21;
