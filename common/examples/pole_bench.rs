@@ -13,23 +13,8 @@ use std::time::Instant;
 use eant_common::config::{RunConfig, TaskName};
 use eant_common::exploit::{ExploitJob, ExploitSettings};
 use eant_common::genome::{Activation, Genome};
-use eant_common::pole::{Controller, PoleKind, PoleSettings, PoleTask};
+use eant_common::pole::{LinearTanh, PoleKind, PoleSettings, PoleTask};
 use eant_common::task::Task;
-
-/// The spec's reference controller, y = tanh(w · inputs), written out by hand.
-struct HandWritten([f64; 6]);
-
-impl Controller for HandWritten {
-    fn reset(&mut self) {}
-    fn act(&mut self, inputs: &[f64]) -> f64 {
-        let net = self
-            .0
-            .iter()
-            .zip(inputs)
-            .fold(0.0, |acc, (w, x)| acc + w * x);
-        net.tanh()
-    }
-}
 
 fn main() {
     let task = PoleTask::new(PoleKind::Dpv, PoleSettings::default());
@@ -40,8 +25,10 @@ fn main() {
     let steps = task.assess_genome(&genome).expect("shape fits").steps;
     assert_eq!(steps, 100_000, "the reference controller balances");
 
+    // The baseline: the same controller written out by hand, no network code.
+    let mut hand = LinearTanh(w.to_vec());
     let hand_s = support::median_seconds(5, 3, || {
-        black_box(task.episode(&mut HandWritten(black_box(w))));
+        black_box(task.episode(black_box(&mut hand)));
     });
     let mut evaluator = task.evaluator(&genome).expect("shape fits");
     let compiled_s = support::median_seconds(5, 3, || {

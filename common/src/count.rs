@@ -40,14 +40,16 @@ pub fn first_solution(runs: &[&RunResult], before: u64) -> Option<(usize, Solved
         0 => 0,
         k => through(r, k - 1),
     };
-    let sum = |values: &mut dyn Iterator<Item = u64>| values.fold(0u64, u64::saturating_add);
-    let earlier = sum(&mut runs.iter().map(|r| until(r)));
-    let same_iteration_before = sum(&mut runs[..winner]
-        .iter()
-        .map(|r| through(r, at.iteration).saturating_sub(until(r))));
-    let neat_style = sum(&mut [before, earlier, same_iteration_before, at.index, 1].into_iter());
-    let to_iteration_end =
-        before.saturating_add(sum(&mut runs.iter().map(|r| through(r, at.iteration))));
+    let earlier = saturating_sum(runs.iter().map(|r| until(r)));
+    let same_iteration_before = saturating_sum(
+        runs[..winner]
+            .iter()
+            .map(|r| through(r, at.iteration).saturating_sub(until(r))),
+    );
+    let neat_style = saturating_sum([before, earlier, same_iteration_before, at.index, 1]);
+    let to_iteration_end = saturating_sum(
+        std::iter::once(before).chain(runs.iter().map(|r| through(r, at.iteration))),
+    );
     let evaluations = match at.test {
         Some(_) => to_iteration_end,
         None => neat_style,
@@ -61,6 +63,10 @@ pub fn first_solution(runs: &[&RunResult], before: u64) -> Option<(usize, Solved
             to_iteration_end,
         },
     ))
+}
+
+fn saturating_sum(values: impl IntoIterator<Item = u64>) -> u64 {
+    values.into_iter().fold(0, u64::saturating_add)
 }
 
 #[cfg(test)]

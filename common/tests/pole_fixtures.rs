@@ -3,8 +3,8 @@
 //! reference controllers, their whole-task numbers, and the 625 generalisation starts.
 
 use eant_common::pole::{
-    Controller, PoleKind, PoleSettings, PoleTask, STANDARD_START, State, generalization_starts,
-    physics::Physics,
+    Controller, LinearTanh, PoleKind, PoleSettings, PoleTask, STANDARD_START, State,
+    generalization_starts, physics::Physics,
 };
 use serde_json::Value;
 
@@ -54,21 +54,6 @@ fn open_loop_trajectories_match_bit_for_bit_with_friction_off_and_on() {
             physics.control_step(o, &mut s);
             assert_bits(&s, &state(&rows[t + 1]), &format!("{key}, step {}", t + 1));
         }
-    }
-}
-
-/// y = tanh(w · inputs), the fixtures' `LinearTanh`.
-struct LinearTanh(Vec<f64>);
-
-impl Controller for LinearTanh {
-    fn reset(&mut self) {}
-    fn act(&mut self, inputs: &[f64]) -> f64 {
-        let net = self
-            .0
-            .iter()
-            .zip(inputs)
-            .fold(0.0, |acc, (w, x)| acc + w * x);
-        net.tanh()
     }
 }
 

@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use eant_common::config::RunConfig;
 use eant_common::driver::{ReportError, Reporter};
 use eant_common::explore::{GenerationReport, Snapshot};
-use eant_common::pole::{Assessment, PoleTask};
+use eant_common::pole::PoleTask;
 use eant_common::select::Individual;
 use eant_common::servo::ServoTask;
 
@@ -50,8 +50,6 @@ pub struct FileReporter {
     scoring: Scoring,
     /// Servo: the last champion's e on the fitness and the held-out poses.
     pub(crate) last: Option<(f64, f64)>,
-    /// Pole: the last champion's assessment.
-    pub(crate) last_pole: Option<Assessment>,
     /// The effective configuration, once the run has started.
     config: Option<RunConfig>,
     /// Every line of `generations.jsonl`, for the checkpoint.
@@ -153,7 +151,6 @@ impl FileReporter {
             task_fingerprint,
             scoring,
             last: None,
-            last_pole: None,
             config: None,
             history: Vec::new(),
             wall_offset: 0.0,
@@ -255,7 +252,6 @@ impl Reporter for FileReporter {
                 let a = task
                     .assess_genome(&champion.genome)
                     .map_err(|e| ReportError(format!("assessing the champion: {e}")))?;
-                self.last_pole = Some(a);
                 line["champion_steps"] = serde_json::json!(a.steps);
                 line["champion_fitness"] = serde_json::json!(a.fitness);
                 line["champion_solved"] = serde_json::json!(a.solved);

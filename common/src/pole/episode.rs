@@ -69,6 +69,24 @@ pub trait Controller {
     fn act(&mut self, inputs: &[f64]) -> f64;
 }
 
+/// y = tanh(w · inputs), summed from 0.0 in input order: the spec's reference
+/// controller (`LinearTanh` in its fixtures), a network written out by hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearTanh(pub Vec<f64>);
+
+impl Controller for LinearTanh {
+    fn reset(&mut self) {}
+
+    fn act(&mut self, inputs: &[f64]) -> f64 {
+        let net = self
+            .0
+            .iter()
+            .zip(inputs)
+            .fold(0.0, |acc, (w, x)| acc + w * x);
+        net.tanh()
+    }
+}
+
 /// What one episode did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Episode {

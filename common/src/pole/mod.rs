@@ -8,8 +8,8 @@ pub mod physics;
 
 pub use episode::{
     BIAS_INPUT, Controller, Episode, GENERALIZATION_PASS, GENERALIZATION_WIN, GRUAU_STEPS,
-    JIGGLE_WINDOW, LONG_STEPS, Observe, generalization_starts, gruau_fitness, run_episode,
-    success_test,
+    JIGGLE_WINDOW, LONG_STEPS, LinearTanh, Observe, generalization_starts, gruau_fitness,
+    run_episode, success_test,
 };
 pub use physics::{Physics, STANDARD_START, State, force_from_output};
 
