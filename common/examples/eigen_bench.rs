@@ -48,7 +48,11 @@ fn rotated_ellipsoid(n: usize) -> Vec<f64> {
         &mut EigenWork::default()
     ));
     let scale: Vec<f64> = (0..n)
-        .map(|k| 10f64.powf(6.0 * k as f64 / (n - 1) as f64))
+        // A benchmark's test matrix, no fitness: libm is fine here.
+        .map(|k| {
+            #[allow(clippy::disallowed_methods)]
+            10f64.powf(6.0 * k as f64 / (n - 1) as f64)
+        })
         .collect();
     let mut a = vec![0.0; n * n];
     for j in 0..n {

@@ -68,12 +68,17 @@ fn same_seed_same_run_bit_for_bit_and_kernels_agree() {
         &mut Cmaes::new(&[0.5; 12], 0.3, &settings, rng(9)).unwrap(),
         f,
     );
-    let portable = run(
-        &mut Cmaes::new(&[0.5; 12], 0.3, &settings, rng(9))
-            .unwrap()
-            .with_kernel(Kernel::Portable),
-        f,
-    );
+    let forced: Vec<Outcome> = Kernel::supported()
+        .into_iter()
+        .map(|kernel| {
+            run(
+                &mut Cmaes::new(&[0.5; 12], 0.3, &settings, rng(9))
+                    .unwrap()
+                    .with_kernel(kernel),
+                f,
+            )
+        })
+        .collect();
     let other = run(
         &mut Cmaes::new(&[0.5; 12], 0.3, &settings, rng(10)).unwrap(),
         f,
@@ -81,12 +86,10 @@ fn same_seed_same_run_bit_for_bit_and_kernels_agree() {
     let bits = |o: &Outcome| o.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a), bits(&b));
     assert_eq!(a, b);
-    assert_eq!(
-        bits(&a),
-        bits(&portable),
-        "AVX and portable loops round alike"
-    );
-    assert_eq!(a.fevals, portable.fevals);
+    for outcome in &forced {
+        assert_eq!(bits(&a), bits(outcome), "every kernel's loops round alike");
+        assert_eq!(a.fevals, outcome.fevals);
+    }
     assert_ne!(bits(&a), bits(&other));
 }
 
@@ -159,7 +162,12 @@ fn each_stop_criterion_fires_when_its_condition_holds() {
     let steep = |x: &[f64]| {
         x.iter()
             .enumerate()
-            .map(|(i, v)| 10f64.powf(8.0 * i as f64 / 5.0) * v * v)
+            // A test function, not a fitness: libm is fine here.
+            .map(|(i, v)| {
+                #[allow(clippy::disallowed_methods)]
+                let scale = 10f64.powf(8.0 * i as f64 / 5.0);
+                scale * v * v
+            })
             .sum()
     };
     let out = stop(only(|s| s.max_condition = Some(1e4)), &x0, steep);

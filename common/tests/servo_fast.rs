@@ -16,10 +16,10 @@ fn minimal_genome_with_zero_weights_is_exactly_the_no_move_error() {
     assert_eq!(task.evaluate_genome(&g).unwrap().error, no_move);
     let mut fast = task.evaluator(&g).unwrap();
     assert_eq!(fast.error(&g.weights()).unwrap(), no_move);
-    let mut portable = FastEvaluator::new(&task, &g)
-        .unwrap()
-        .with_kernel(Kernel::Portable);
-    assert_eq!(portable.error(&g.weights()).unwrap(), no_move);
+    for kernel in Kernel::supported() {
+        let mut forced = FastEvaluator::new(&task, &g).unwrap().with_kernel(kernel);
+        assert_eq!(forced.error(&g.weights()).unwrap(), no_move, "{kernel}");
+    }
 }
 
 #[test]
@@ -50,16 +50,19 @@ fn fast_path_matches_the_normative_path_on_random_genomes() {
         g.set_weights(&w).unwrap();
         let normative = task.evaluate_genome(&g).unwrap();
         let fast = task.evaluator(&g).unwrap().error(&w).unwrap();
-        let portable = FastEvaluator::new(&task, &g)
-            .unwrap()
-            .with_kernel(Kernel::Portable)
-            .error(&w)
-            .unwrap();
-        assert_eq!(
-            fast.to_bits(),
-            portable.to_bits(),
-            "case {case}: kernels differ"
-        );
+        // Every kernel this CPU runs, each forced, gives the automatic choice's bits.
+        for kernel in Kernel::supported() {
+            let forced = FastEvaluator::new(&task, &g)
+                .unwrap()
+                .with_kernel(kernel)
+                .error(&w)
+                .unwrap();
+            assert_eq!(
+                fast.to_bits(),
+                forced.to_bits(),
+                "case {case}: the {kernel} kernel differs"
+            );
+        }
         let rel = (fast - normative.error).abs() / normative.error.abs().max(1e-300);
         assert!(
             rel <= 1e-9,
@@ -118,10 +121,11 @@ fn fingerprint_is_stable_and_tells_the_sets_apart() {
     let again = ServoTask::new(PoseSet::Test);
     assert_eq!(test.fingerprint(), again.fingerprint());
     // Pinned literals: a change here means workers built before it simulate another task.
-    assert_eq!(test.fingerprint(), "f26ca46d263b0c2d");
+    // They moved when pose generation and the maths fingerprint came to detmath.
+    assert_eq!(test.fingerprint(), "0c16c5e77f1ca4bc");
     assert_eq!(
         ServoTask::new(PoseSet::Train).fingerprint(),
-        "c2462ccc880f36e3"
+        "cd3466e66345ceff"
     );
     assert_ne!(
         test.fingerprint(),

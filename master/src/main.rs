@@ -20,6 +20,11 @@ struct Cli {
     /// How log events are written to standard error.
     #[arg(long, value_enum, default_value = "text", global = true)]
     log_format: LogFormat,
+    /// The SIMD kernel for fitness evaluation in this process: auto (the widest this CPU
+    /// runs), portable, avx2 or avx512. Every kernel gives the same bits; this changes
+    /// speed only.
+    #[arg(long, env = "EANT_KERNEL", default_value = "auto", global = true)]
+    kernel: eant_common::simd::Kernel,
     #[command(subcommand)]
     command: Command,
 }
@@ -288,6 +293,10 @@ fn init_logging(format: LogFormat) {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging(cli.log_format);
+    if let Err(err) = eant_common::simd::set_default_kernel(cli.kernel) {
+        eprintln!("eant-master: --kernel: {err}");
+        return ExitCode::FAILURE;
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

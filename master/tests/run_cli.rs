@@ -213,8 +213,10 @@ fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
     let error = last["champion_error"].as_f64().unwrap();
     let heldout = last["champion_heldout_error"].as_f64().unwrap();
     assert_eq!(champion_error(&cluster, "train"), error);
+    // best_error comes from the fast path, champion_error from the normative one; they
+    // agree to 1e-9 relative, not to the bit.
     assert!(
-        best >= error,
+        best >= error * (1.0 - 1e-12),
         "the margin never lowers e: {best} vs {error}"
     );
     assert_eq!(champion_error(&cluster, "test"), heldout);
@@ -255,7 +257,12 @@ fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
     );
     let spec_first = &generations_without_time(&spec)[0];
     assert_ne!(spec_first["best_error"], lines[0]["best_error"]);
-    assert_eq!(spec_first["best_error"], spec_first["champion_error"]);
+    // Without a margin the objective is e itself (fast and normative path: to 1e-12).
+    let (objective, e) = (
+        spec_first["best_error"].as_f64().unwrap(),
+        spec_first["champion_error"].as_f64().unwrap(),
+    );
+    assert!((objective - e).abs() <= 1e-12 * e, "{objective} vs {e}");
 }
 
 #[test]

@@ -11,8 +11,10 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 
 /// The protocol version a worker must announce to register. 2: `CmaesSettings` gained
 /// `child_sigma0` and `fevals_per_weight`, and `Job` its `parent_id`, which a version-1
-/// worker would ignore and so silently optimise with other settings.
-pub const PROTOCOL_VERSION: u32 = 3;
+/// worker would ignore and so silently optimise with other settings. 4: fitness maths
+/// from `detmath` everywhere (a version-3 worker computes tanh, sin and cos with libm,
+/// whose last bits differ).
+pub const PROTOCOL_VERSION: u32 = 4;
 
 #[allow(clippy::all, missing_docs)]
 pub mod v1 {

@@ -2,6 +2,9 @@
 //! `eant-worker` processes. The champion must be byte-identical to the in-process run's,
 //! with two workers, and when a worker is killed in the middle of a job.
 
+use std::process::Command;
+
+use eant_common::simd::Kernel;
 use eant_tests::cluster::{Master, in_process_champion, out_dir, start_worker};
 use eant_tests::scratch;
 
@@ -24,6 +27,56 @@ fn two_worker_processes_give_the_in_process_champion() {
     }
     let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
     assert_eq!(champion, reference);
+}
+
+/// Workers computing on different SIMD kernels (and the in-process run on the widest this
+/// CPU has) give one champion: every kernel rounds alike, grown tanh neurons included.
+#[test]
+fn workers_on_different_kernels_give_the_in_process_champion() {
+    let config = scratch("cluster-kernels.toml", SMALL);
+    let reference = in_process_champion(&config, "reference-kernels");
+    assert!(
+        reference.contains("\"tanh\""),
+        "the run grows tanh neurons: {reference}"
+    );
+    let second = if Kernel::Avx2.is_supported() {
+        "avx2"
+    } else {
+        "portable"
+    };
+    let out = out_dir("kernel-workers");
+    let master = Master::start(&config, &out, &[]);
+    let address = master.address();
+    let mut workers = [
+        start_worker(&address, "portable", &["--kernel", "portable"]),
+        start_worker(&address, second, &["--kernel", second]),
+    ];
+    master.finish();
+    for worker in &mut workers {
+        assert!(worker.wait().unwrap().success(), "a worker failed");
+    }
+    let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
+    assert_eq!(champion, reference);
+}
+
+#[test]
+fn a_kernel_that_is_not_one_or_that_the_cpu_lacks_is_refused() {
+    let out = Command::new(eant_tests::cluster::worker_binary())
+        .args(["--master", "http://127.0.0.1:1", "--kernel", "sse9"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(said.contains("no kernel is named \"sse9\""), "{said}");
+    if let Some(missing) = Kernel::CONCRETE.into_iter().find(|k| !k.is_supported()) {
+        let out = Command::new(eant_tests::cluster::worker_binary())
+            .args(["--master", "http://127.0.0.1:1", "--kernel", missing.name()])
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let said = String::from_utf8_lossy(&out.stderr);
+        assert!(said.contains("this CPU cannot run"), "{said}");
+    }
 }
 
 #[test]

@@ -60,24 +60,30 @@ fn assert_compiled_agrees(g: &Genome, batches: &[Vec<f64>], case: u64) {
     let expected = interpreted(g, batches);
     let net = CompiledNetwork::new(g);
     let mut ws = Workspace::new(&net, LANES);
-    let mut portable_ws = Workspace::new(&net, LANES);
+    // Each kernel this CPU runs, forced, on its own state: all must give the same bits.
+    let kernels = Kernel::supported();
+    let mut forced_ws: Vec<Workspace> = kernels
+        .iter()
+        .map(|_| Workspace::new(&net, LANES))
+        .collect();
     let params = g.weights();
     for (step, batch) in batches.iter().enumerate() {
         ws.set_inputs(batch).unwrap();
-        // The portable kernel on its own state, which must give the same bits.
-        portable_ws.set_inputs(batch).unwrap();
-        net.evaluate_with(&params, &mut portable_ws, Kernel::Portable)
-            .unwrap();
+        for (&kernel, forced) in kernels.iter().zip(&mut forced_ws) {
+            forced.set_inputs(batch).unwrap();
+            net.evaluate_with(&params, forced, kernel).unwrap();
+        }
         net.evaluate(&params, &mut ws).unwrap();
         for (lane, lane_expected) in expected[step].iter().enumerate() {
             for (o, &b) in lane_expected.iter().enumerate() {
                 let a = net.output(&ws, o)[lane];
-                let portable = net.output(&portable_ws, o)[lane];
-                assert_eq!(
-                    a.to_bits(),
-                    portable.to_bits(),
-                    "case {case}: kernels differ"
-                );
+                for (&kernel, forced) in kernels.iter().zip(&forced_ws) {
+                    assert_eq!(
+                        a.to_bits(),
+                        net.output(forced, o)[lane].to_bits(),
+                        "case {case}: the {kernel} kernel differs"
+                    );
+                }
                 let tolerance = 1e-12 * a.abs().max(b.abs());
                 assert!(
                     (a - b).abs() <= tolerance,

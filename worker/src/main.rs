@@ -43,8 +43,13 @@ struct Cli {
     /// The name to check the master's certificate against (default: the URL's host).
     #[arg(long, requires = "tls_ca")]
     tls_domain: Option<String>,
+    /// How log events are written to standard error.
     #[arg(long, value_enum, default_value = "text")]
     log_format: LogFormat,
+    /// The SIMD kernel for fitness evaluation: auto (the widest this CPU runs), portable,
+    /// avx2 or avx512. Every kernel gives the same bits; this changes speed only.
+    #[arg(long, env = "EANT_KERNEL", default_value = "auto")]
+    kernel: eant_common::simd::Kernel,
 }
 
 async fn stop_signal() {
@@ -83,6 +88,11 @@ fn main() -> ExitCode {
         LogFormat::Text => logs.init(),
         LogFormat::Json => logs.json().init(),
     }
+    if let Err(err) = eant_common::simd::set_default_kernel(cli.kernel) {
+        eprintln!("eant-worker: --kernel: {err}");
+        return ExitCode::FAILURE;
+    }
+    tracing::info!(kernel = %eant_common::simd::default_kernel(), "fitness kernel");
     let threads = cli.threads.map_or_else(
         || std::thread::available_parallelism().map_or(1, |n| n.get()),
         |n| n as usize,

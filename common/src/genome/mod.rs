@@ -26,8 +26,8 @@ impl Activation {
     pub fn apply(self, x: f64) -> f64 {
         match self {
             Activation::Linear => x,
-            Activation::Tanh => x.tanh(),
-            Activation::Sigmoid => 1.0 / (1.0 + (-x).exp()),
+            Activation::Tanh => crate::detmath::tanh(x),
+            Activation::Sigmoid => crate::detmath::logistic(x),
         }
     }
 
@@ -351,7 +351,7 @@ mod tests {
     #[test]
     fn activations_compute_their_functions() {
         assert_eq!(Activation::Linear.apply(-2.5), -2.5);
-        assert_eq!(Activation::Tanh.apply(0.5), 0.5f64.tanh());
+        assert_eq!(Activation::Tanh.apply(0.5), crate::detmath::tanh(0.5));
         assert_eq!(Activation::Sigmoid.apply(0.0), 0.5);
         for a in [Activation::Linear, Activation::Tanh, Activation::Sigmoid] {
             assert_eq!(Activation::from_name(a.name()), Some(a));

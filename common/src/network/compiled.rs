@@ -9,8 +9,9 @@
 //! does, so the two forms agree bit for bit.
 
 use super::NetworkError;
+use crate::detmath;
 use crate::genome::{Activation, Gene, Genome};
-use crate::simd::Kernel;
+use crate::simd::{Kernel, kernel_fn};
 
 /// Where a connection reads from: a row of the workspace's value buffer, laid out as
 /// `[inputs | a row of ones (bias) | previous step's neurons | this step's neurons]`, so
@@ -277,9 +278,9 @@ impl CompiledNetwork {
         }
     }
 
-    /// Computes every neuron's row, on the fastest kernel this CPU has unless told otherwise.
-    /// The kernels do the same IEEE operations in the same order (wider registers, never
-    /// fused multiply-adds), so they give the same bits.
+    /// Computes every neuron's row on `kernel`. The kernels do the same IEEE operations
+    /// in the same order (wider registers, never fused multiply-adds), so they give the
+    /// same bits.
     fn run_neurons(
         &self,
         values: &mut [f64],
@@ -288,62 +289,8 @@ impl CompiledNetwork {
         base: usize,
         kernel: Kernel,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if kernel == Kernel::Auto && crate::simd::has_avx2() {
-            // SAFETY: the CPU supports AVX2, as checked just above.
-            return unsafe { self.run_neurons_avx2(values, weights, lanes, base) };
-        }
-        let _ = kernel;
-        self.run_neurons_portable(values, weights, lanes, base);
+        run_neurons(kernel, self, values, weights, lanes, base);
     }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn run_neurons_avx2(&self, values: &mut [f64], weights: &[f64], lanes: usize, base: usize) {
-        self.run_neurons_portable(values, weights, lanes, base);
-    }
-
-    #[inline(always)]
-    fn run_neurons_portable(&self, values: &mut [f64], weights: &[f64], lanes: usize, base: usize) {
-        for (slot, op) in self.neurons.iter().enumerate() {
-            // Every source row lies above this neuron's row, in `done`.
-            let (done, rest) = values.split_at_mut((base + slot) * lanes);
-            let out = &mut rest[..lanes];
-            let range = op.connections.start as usize..op.connections.end as usize;
-            // Summed from 0.0 over the connections in genome order, as the interpreter
-            // does; up to GROUP connections per pass over the lanes, so the partial sums
-            // make one round trip through memory per group instead of one per connection.
-            let connections = &self.connections[range.clone()];
-            let mut fresh = true;
-            for (c, w) in connections.chunks(GROUP).zip(weights[range].chunks(GROUP)) {
-                let row = |k: usize| &done[c[k].row as usize * lanes..][..lanes];
-                macro_rules! pass {
-                ($($k:literal)+) => {
-                    accumulate(out, [$(row($k)),+], [$(w[$k]),+], fresh)
-                };
-            }
-                match w.len() {
-                    8 => pass!(0 1 2 3 4 5 6 7),
-                    7 => pass!(0 1 2 3 4 5 6),
-                    6 => pass!(0 1 2 3 4 5),
-                    5 => pass!(0 1 2 3 4),
-                    4 => pass!(0 1 2 3),
-                    3 => pass!(0 1 2),
-                    2 => pass!(0 1),
-                    _ => pass!(0),
-                }
-                fresh = false;
-            }
-            if fresh {
-                out.fill(0.0);
-            }
-            match op.activation {
-                Activation::Linear => {}
-                a => out.iter_mut().for_each(|v| *v = a.apply(*v)),
-            }
-        }
-    }
-
     /// Output `o` of the last [`evaluate`](Self::evaluate), one value per lane.
     pub fn output<'w>(&self, ws: &'w Workspace, o: usize) -> &'w [f64] {
         &ws.values[self.output_rows[o] as usize * ws.lanes..][..ws.lanes]
@@ -368,6 +315,90 @@ impl CompiledNetwork {
 
 /// Connections summed per pass over the lanes.
 const GROUP: usize = 8;
+
+kernel_fn! {
+    fn run_neurons(
+        network: &CompiledNetwork,
+        values: &mut [f64],
+        weights: &[f64],
+        lanes: usize,
+        base: usize
+    ) {
+        // Lanes in blocks, so that one block's rows of every neuron stay in the L1 cache
+        // while the whole network runs over it; lanes are independent, so the bits are
+        // those of one pass over all lanes.
+        let mut start = 0;
+        while start < lanes {
+            let width = LANE_BLOCK.min(lanes - start);
+            run_block(network, values, weights, lanes, base, start, width);
+            start += width;
+        }
+    }
+}
+
+/// The lanes per block of [`run_neurons`]: 24 rows of 128 doubles fill 24 KiB.
+const LANE_BLOCK: usize = 256;
+
+/// Every neuron of `network` over lanes `start..start + width`.
+#[inline(always)]
+fn run_block(
+    network: &CompiledNetwork,
+    values: &mut [f64],
+    weights: &[f64],
+    lanes: usize,
+    base: usize,
+    start: usize,
+    width: usize,
+) {
+    for (slot, op) in network.neurons.iter().enumerate() {
+        // Every source row lies above this neuron's row, in `done`.
+        let (done, rest) = values.split_at_mut((base + slot) * lanes);
+        let out = &mut rest[start..start + width];
+        let range = op.connections.start as usize..op.connections.end as usize;
+        // Summed from 0.0 over the connections in genome order, as the interpreter
+        // does; up to GROUP connections per pass over the lanes, so the partial sums
+        // make one round trip through memory per group instead of one per connection.
+        let connections = &network.connections[range.clone()];
+        let mut fresh = true;
+        for (c, w) in connections.chunks(GROUP).zip(weights[range].chunks(GROUP)) {
+            let row = |k: usize| &done[c[k].row as usize * lanes + start..][..width];
+            macro_rules! pass {
+                ($($k:literal)+) => {
+                    accumulate(out, [$(row($k)),+], [$(w[$k]),+], fresh)
+                };
+            }
+            match w.len() {
+                8 => pass!(0 1 2 3 4 5 6 7),
+                7 => pass!(0 1 2 3 4 5 6),
+                6 => pass!(0 1 2 3 4 5),
+                5 => pass!(0 1 2 3 4),
+                4 => pass!(0 1 2 3),
+                3 => pass!(0 1 2),
+                2 => pass!(0 1),
+                _ => pass!(0),
+            }
+            fresh = false;
+        }
+        if fresh {
+            out.fill(0.0);
+        }
+        // One plain loop per activation, each the scalar function's bits on wider
+        // registers (a `for_each` would be a call compiled for the baseline target).
+        match op.activation {
+            Activation::Linear => {}
+            Activation::Tanh => {
+                for v in out.iter_mut() {
+                    *v = detmath::tanh(*v);
+                }
+            }
+            Activation::Sigmoid => {
+                for v in out.iter_mut() {
+                    *v = detmath::logistic(*v);
+                }
+            }
+        }
+    }
+}
 
 /// `out[l] = (((start + x₀[l]·w₀) + x₁[l]·w₁) + …)`, where `start` is 0.0 for the first
 /// connections of a neuron and the partial sum so far otherwise.
@@ -531,9 +562,9 @@ mod tests {
         let input = |t: usize| {
             let t = t as f64;
             [
-                (0.1 * t).sin(),
-                (0.037 * t).cos() * 1.5,
-                0.2 - (0.011 * t).sin(),
+                crate::detmath::sin(0.1 * t),
+                crate::detmath::cos(0.037 * t) * 1.5,
+                0.2 - crate::detmath::sin(0.011 * t),
             ]
         };
         let params = g.weights();

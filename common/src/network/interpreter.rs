@@ -195,8 +195,8 @@ pub(crate) mod tests {
         };
         for (activation, expect) in [
             (Activation::Linear, 2.0 * 0.75),
-            (Activation::Tanh, 2.0 * 0.75f64.tanh()),
-            (Activation::Sigmoid, 2.0 / (1.0 + (-0.75f64).exp())),
+            (Activation::Tanh, 2.0 * crate::detmath::tanh(0.75)),
+            (Activation::Sigmoid, 2.0 * crate::detmath::logistic(0.75)),
         ] {
             // out = 3·x1 + 0.5 (bias) + 2·act(0.25·x0 + ...)
             let genes = vec![
@@ -255,8 +255,8 @@ pub(crate) mod tests {
         ];
         let g = Genome::new(1, 2, genes).unwrap();
         let out = Interpreter::new(&g).step(&[0.5]).unwrap();
-        assert!(close(out[0], 0.5 - 0.5f64.tanh()), "{}", out[0]);
-        assert!(close(out[1], 3.0 * 0.5f64.tanh()), "{}", out[1]);
+        assert!(close(out[0], 0.5 - crate::detmath::tanh(0.5)), "{}", out[0]);
+        assert!(close(out[1], 3.0 * crate::detmath::tanh(0.5)), "{}", out[1]);
     }
 
     #[test]

@@ -233,6 +233,8 @@ kernel_fn! {
 }
 
 #[cfg(test)]
+// Test statistics and matrices, no fitness: libm is fine here.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
     use crate::simd::Kernel;
@@ -352,10 +354,13 @@ mod tests {
     fn vector_kernels_give_the_portable_bits() {
         for n in [5, 13, 40] {
             let a = symmetric(n, 11, 0.5);
-            assert_eq!(
-                decompose(&a, n, Kernel::Auto),
-                decompose(&a, n, Kernel::Portable)
-            );
+            for kernel in Kernel::supported() {
+                assert_eq!(
+                    decompose(&a, n, kernel),
+                    decompose(&a, n, Kernel::Portable),
+                    "{kernel}"
+                );
+            }
         }
     }
 

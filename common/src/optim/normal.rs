@@ -94,6 +94,8 @@ pub fn fill_standard_normal(rng: &mut ChaCha8Rng, out: &mut [f64]) {
 }
 
 #[cfg(test)]
+// Test statistics and matrices, no fitness: libm is fine here.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
@@ -160,7 +162,8 @@ mod tests {
         assert_eq!(draw(5), draw(5));
         assert_ne!(draw(5), draw(6));
         // A fingerprint of a long stream, pinned: any change to the sampler, its tables
-        // or their exp/ln shows here (and would change every optimisation run).
+        // or their exp/ln shows here (and would change every optimisation run). It moved
+        // once, when detmath's exp and ln became faithfully rounded (their last bit moved).
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let mut z = vec![0.0; 100_000];
         fill_standard_normal(&mut rng, &mut z);
@@ -168,7 +171,7 @@ mod tests {
             (h ^ x.to_bits()).wrapping_mul(0x100000001b3)
         });
         assert_eq!(
-            fingerprint, 0x60109f3f9aada4a2,
+            fingerprint, 0xae78_dd30_c6e8_385a,
             "sampler fingerprint {fingerprint:016x}"
         );
     }

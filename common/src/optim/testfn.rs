@@ -1,4 +1,7 @@
 //! The reference test functions of the optimiser benchmark and tests (minimum 0).
+//! They are written as the reference protocol (pycma's) writes them, with libm: they
+//! score no task and decide no evolved weight, so detmath's rule does not reach them.
+#![allow(clippy::disallowed_methods)]
 
 use std::f64::consts::PI;
 

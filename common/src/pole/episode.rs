@@ -83,7 +83,7 @@ impl Controller for LinearTanh {
             .iter()
             .zip(inputs)
             .fold(0.0, |acc, (w, x)| acc + w * x);
-        net.tanh()
+        crate::detmath::tanh(net)
     }
 }
 

@@ -102,6 +102,7 @@ impl PoleTask {
         };
         let mut h = Fingerprint::default();
         h.str("eant pole_spec v1").str(kind.name());
+        h.u64(crate::detmath::fingerprint());
         h.u64(settings.cart_friction as u64)
             .u64(settings.bias_input as u64);
         for v in [

@@ -3,6 +3,8 @@
 //! arrangement, two RK4 steps per control step, f64 throughout. The order of every
 //! operation is the spec's so that the fixtures reproduce bit for bit.
 
+use crate::detmath::sincos;
+
 /// Cart mass, kg.
 pub const CART_MASS: f64 = 1.0;
 /// Long pole: mass (kg) and half length (m).
@@ -102,11 +104,9 @@ impl Physics {
             return single_pole_derivative(force, s);
         }
         let (th1, th1dot, th2, th2dot) = (s[2], s[3], s[4], s[5]);
-        let c1 = th1.cos();
-        let s1 = th1.sin();
+        let (s1, c1) = sincos(th1);
         let gs1 = G * s1;
-        let c2 = th2.cos();
-        let s2 = th2.sin();
+        let (s2, c2) = sincos(th2);
         let gs2 = G * s2;
         let ml1 = L1 * M1;
         let ml2 = L2 * M2;
@@ -172,8 +172,7 @@ impl Physics {
 #[inline]
 fn single_pole_derivative(force: f64, s: &State) -> State {
     let (th, thdot) = (s[2], s[3]);
-    let c = th.cos();
-    let sn = th.sin();
+    let (sn, c) = sincos(th);
     let gs = G * sn;
     let ml = L1 * M1;
     let fi = ((ml * thdot) * thdot) * sn + (((0.75 * M1) * c) * gs);
@@ -186,6 +185,7 @@ fn single_pole_derivative(force: f64, s: &State) -> State {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::detmath::cos;
 
     #[test]
     fn force_mapping_is_clamped_and_symmetric() {
@@ -205,9 +205,9 @@ mod tests {
             let pole = |m: f64, l: f64, th: f64, thdot: f64| {
                 0.5 * m
                     * (s[1] * s[1]
-                        + 2.0 * s[1] * l * thdot * th.cos()
+                        + 2.0 * s[1] * l * thdot * cos(th)
                         + (4.0 / 3.0) * l * l * thdot * thdot)
-                    + 9.8 * m * l * th.cos()
+                    + 9.8 * m * l * cos(th)
             };
             0.5 * CART_MASS * s[1] * s[1] + pole(M1, L1, s[2], s[3]) + pole(M2, L2, s[4], s[5])
         }

@@ -12,7 +12,7 @@ use super::{
 };
 use crate::genome::Genome;
 use crate::network::{CompiledNetwork, Workspace};
-use crate::simd::Kernel;
+use crate::simd::{Kernel, kernel_fn};
 use crate::task::{Evaluator, TaskError, check_finite};
 
 /// The per-task tables of the fast path, one entry per pose in each vector.
@@ -117,51 +117,23 @@ impl Evaluator for FastEvaluator<'_> {
             }
         }
         Ok(score_poses(
+            self.kernel,
             tables,
             &self.task.y_star,
             &self.moves,
             &mut self.pose_errors,
-            self.kernel,
         ))
     }
 }
 
-/// e(N) from the moves, on the fastest kernel this CPU has unless told otherwise; every
-/// kernel gives the same bits (see `crate::simd`).
-fn score_poses(
-    tables: &FastTables,
-    y_star: &[[f64; 2]; 4],
-    moves: &[Vec<f64>; OUTPUTS],
-    errors: &mut [f64],
-    kernel: Kernel,
-) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Auto && crate::simd::has_avx2() {
-        // SAFETY: the CPU supports AVX2, as checked just above.
-        return unsafe { score_poses_avx2(tables, y_star, moves, errors) };
-    }
-    let _ = kernel;
-    score_poses_portable(tables, y_star, moves, errors)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn score_poses_avx2(
-    tables: &FastTables,
-    y_star: &[[f64; 2]; 4],
-    moves: &[Vec<f64>; OUTPUTS],
-    errors: &mut [f64],
-) -> f64 {
-    score_poses_portable(tables, y_star, moves, errors)
-}
-
-#[inline(always)]
-fn score_poses_portable(
-    tables: &FastTables,
-    y_star: &[[f64; 2]; 4],
-    moves: &[Vec<f64>; OUTPUTS],
-    errors: &mut [f64],
-) -> f64 {
+kernel_fn! {
+    /// e(N) from the moves; every kernel gives the same bits (see `crate::simd`).
+    fn score_poses(
+        tables: &FastTables,
+        y_star: &[[f64; 2]; 4],
+        moves: &[Vec<f64>; OUTPUTS],
+        errors: &mut [f64]
+    ) -> f64 {
     let n = errors.len();
     let [m_x, m_y, m_z] = [&moves[0][..n], &moves[1][..n], &moves[2][..n]];
     // Markers are added in order from 0.0 and the poses summed in order, as the spec
@@ -199,6 +171,7 @@ fn score_poses_portable(
         errors[i] = select(still, start_errors[i], errors[i]);
     }
     errors.iter().fold(0.0, |total, &e| total + e)
+}
 }
 
 /// `if condition { a } else { b }` through bit masks: exact, and free of branches, so the

@@ -231,6 +231,8 @@ impl ServoTask {
 fn fingerprint(set: PoseSet, margin: f64, starts: &[StartPose]) -> String {
     let mut h = Fingerprint::default();
     h.str("eant servo vs_spec v1").str(set.name());
+    // The maths the fitness is computed with: a worker built with other bits is another task.
+    h.u64(crate::detmath::fingerprint());
     // Only a margin is hashed, so the spec's task keeps its fingerprint.
     if margin != 0.0 {
         h.str("margin").f64(margin);

@@ -3,6 +3,7 @@
 
 use super::sim::{self, Mat3, Vec3};
 use super::{F, Z_STAR};
+use crate::detmath::sincos;
 
 /// Halton bases of the six pose parameters.
 const BASES: [u64; 6] = [2, 3, 5, 7, 11, 13];
@@ -47,14 +48,7 @@ pub fn candidate(i: u64) -> Pose {
     let r_z = lerp(-10.0, 10.0, t[5]);
     let k = std::f64::consts::PI / 180.0;
     let (alpha, beta, gamma) = (r_x * k, r_y * k, r_z * k);
-    let (ca, sa, cb, sb, cg, sg) = (
-        alpha.cos(),
-        alpha.sin(),
-        beta.cos(),
-        beta.sin(),
-        gamma.cos(),
-        gamma.sin(),
-    );
+    let ((sa, ca), (sb, cb), (sg, cg)) = (sincos(alpha), sincos(beta), sincos(gamma));
     let r = [
         [cb * cg, -(cb * sg), sb],
         [sa * sb * cg + ca * sg, ca * cg - sa * sb * sg, -(sa * cb)],

@@ -278,8 +278,10 @@ mod tests {
             );
             (y, x, c)
         };
-        let (y, x, c) = run(Kernel::Auto);
-        assert_eq!((y.clone(), x.clone(), c.clone()), run(Kernel::Portable));
+        let (y, x, c) = run(Kernel::Portable);
+        for kernel in Kernel::supported() {
+            assert_eq!((y.clone(), x.clone(), c.clone()), run(kernel), "{kernel}");
+        }
         // Every sum runs in the documented order, so the plain loops give the same bits.
         for k in 0..lambda {
             for i in 0..n {

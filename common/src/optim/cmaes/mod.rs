@@ -299,8 +299,8 @@ impl Optimizer for Cmaes {
         let ps_norm = self.p_sigma.iter().map(|v| v * v).sum::<f64>().sqrt();
         // (1 − c_σ)^(2g) by repeated squaring, cheaper than powf; it is 0 long before
         // the exponent saturates.
-        let exponent = (2 * (self.iterations + 1)).min(i32::MAX as u64) as i32;
-        let h_sigma = ps_norm / (1.0 - (1.0 - p.c_sigma).powi(exponent)).sqrt()
+        let exponent = (2 * (self.iterations + 1)).min(u64::from(u32::MAX)) as u32;
+        let h_sigma = ps_norm / (1.0 - crate::detmath::powi(1.0 - p.c_sigma, exponent)).sqrt()
             < (1.4 + 2.0 / (nf + 1.0)) * p.chi_n;
 
         let k_c = if h_sigma {

@@ -31,6 +31,10 @@ pub struct Params {
 }
 
 /// The tutorial's default population size, 4 + ⌊3 ln n⌋.
+fn square(x: f64) -> f64 {
+    x * x
+}
+
 pub fn default_lambda(n: usize) -> usize {
     4 + (3.0 * ln(n as f64)).floor() as usize
 }
@@ -59,10 +63,10 @@ impl Params {
         let c_sigma = (mu_eff + 2.0) / (nf + mu_eff + 3.0);
         let d_sigma = 1.0 + 2.0 * (((mu_eff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + c_sigma;
         let c_c = (4.0 + mu_eff / nf) / (nf + 4.0 + 2.0 * mu_eff / nf);
-        let c_1 = alpha_cov / ((nf + 1.3).powi(2) + mu_eff);
+        let c_1 = alpha_cov / (square(nf + 1.3) + mu_eff);
         let c_mu = (1.0 - c_1).min(
             alpha_cov * (0.25 + mu_eff + 1.0 / mu_eff - 2.0)
-                / ((nf + 2.0).powi(2) + alpha_cov * mu_eff / 2.0),
+                / (square(nf + 2.0) + alpha_cov * mu_eff / 2.0),
         );
 
         // Negative weights sum to −α⁻, the tutorial's min(α_μ⁻, α_μeff⁻, α_posdef⁻).
@@ -105,6 +109,8 @@ impl Params {
 }
 
 #[cfg(test)]
+// Test statistics and matrices, no fitness: libm is fine here.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
 

@@ -1,0 +1,311 @@
+//! Transcendental functions from IEEE additions, multiplications, divisions and integer
+//! operations only, in a fixed order and never fused into FMAs. libm picks FMA or non-FMA
+//! code paths by CPU and differs between platforms, so its last bit can differ between the
+//! machines of a cluster; these give the same bits everywhere, and every fitness and every
+//! weight is computed with them (a clippy `disallowed-methods` list keeps libm out of this
+//! crate).
+//!
+//! Each function is within 1 ulp of the exact result (measured over 10⁷ points per
+//! function against 128-bit references; see `examples/detmath_accuracy.rs`). `exp`,
+//! `logistic` and `tanh` have no branches on their main path, so loops over them
+//! vectorise; the [`lanes`] forms run such loops on every SIMD kernel with the scalar bits.
+//!
+//! The constants come from `make_tables.py` (mpmath at 1,400 bits) into `tables.rs`.
+
+pub mod lanes;
+mod tables;
+#[cfg(test)]
+mod tests;
+mod trig;
+
+use tables::*;
+pub use trig::{cos, sin, sincos};
+
+/// Adding and subtracting 1.5·2⁵² rounds to the nearest integer (ties to even) for
+/// |x| < 2⁵¹, and leaves that integer in the low bits of the sum.
+const ROUNDING: f64 = 6_755_399_441_055_744.0;
+const ROUNDING_BITS: u64 = ROUNDING.to_bits();
+
+/// 1/n! for n = 0..=19.
+pub(super) const INVERSE_FACTORIALS: [f64; 20] = {
+    let mut c = [1.0; 20];
+    let mut k = 1;
+    while k < 20 {
+        c[k] = c[k - 1] / k as f64;
+        k += 1;
+    }
+    c
+};
+
+/// ln 2 split so that k·LN2_HI is exact for |k| < 2¹¹ (LN2_HI has 21 trailing zero bits).
+const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+
+/// Above this, eˣ rounds to +∞; below `EXP_UNDERFLOW` it rounds to 0.
+const EXP_OVERFLOW: f64 = 709.782_712_893_384;
+const EXP_UNDERFLOW: f64 = -745.133_219_101_941_1;
+
+/// `if condition { a } else { b }` through bit masks: exact, and never turned into a
+/// branch (which would keep a loop over `tanh` from vectorising on AVX2 and SSE2).
+#[inline(always)]
+fn select(condition: bool, a: f64, b: f64) -> f64 {
+    let mask = (condition as u64).wrapping_neg();
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
+}
+
+/// a + b as the rounded sum and its exact error, for |a| ≥ |b| (Dekker).
+#[inline(always)]
+fn fast_two_sum(a: f64, b: f64) -> (f64, f64) {
+    let s = a + b;
+    (s, b - (s - a))
+}
+
+/// a + b as the rounded sum and its exact error, for any a and b (Knuth).
+#[inline(always)]
+fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let s = a + b;
+    let b_part = s - a;
+    (s, (a - (s - b_part)) + (b - b_part))
+}
+
+/// a split into two halves of 26 bits each, whose products are exact (Veltkamp).
+#[inline(always)]
+fn split(a: f64) -> (f64, f64) {
+    let c = 134_217_729.0 * a;
+    let hi = c - (c - a);
+    (hi, a - hi)
+}
+
+/// a · b as the rounded product and its exact error, without an FMA (Dekker), for
+/// |a|, |b| well inside the range (no overflow in the split).
+#[inline(always)]
+fn two_product(a: f64, b: f64) -> (f64, f64) {
+    let p = a * b;
+    let (a_hi, a_lo) = split(a);
+    let (b_hi, b_lo) = split(b);
+    (
+        p,
+        ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo,
+    )
+}
+
+/// 2^k for -1022 ≤ k ≤ 1023, from a biased exponent `k + bias` held in a u64.
+#[inline(always)]
+fn pow2_biased(k_plus_bias: u64, bias: u64) -> f64 {
+    f64::from_bits(k_plus_bias.wrapping_add(1023u64.wrapping_sub(bias)) << 52)
+}
+
+/// `table[j]` for j < 8 through a tree of selects: a table load in a loop would need a
+/// gather, which keeps the compiler from vectorising it.
+#[inline(always)]
+fn pick(table: &[f64; 8], j: u64) -> f64 {
+    let (b0, b1, b2) = (j & 1 != 0, j & 2 != 0, j & 4 != 0);
+    let low = select(
+        b1,
+        select(b0, table[3], table[2]),
+        select(b0, table[1], table[0]),
+    );
+    let high = select(
+        b1,
+        select(b0, table[7], table[6]),
+        select(b0, table[5], table[4]),
+    );
+    select(b2, high, low)
+}
+
+/// eˣ = 2^(k/8) · e^r as `(hi, lo, s1, s2)`: the value is (hi + lo) · s1 · s2, with
+/// hi + lo ∈ [0.95, 2.1) accurate to about 2⁻⁵⁹ and both scales powers of two (split so
+/// that neither over- or underflows on its own). For x in [-746, 710]; branch-free.
+#[inline(always)]
+fn exp_parts(x: f64) -> (f64, f64, f64, f64) {
+    let shifted = x * EXP_INV_STEP + ROUNDING;
+    let k_float = shifted - ROUNDING;
+    // k + 2²⁰, never negative, so that the shifts below are logical ones (which AVX2 has).
+    const K_BIAS: u64 = 1 << 20;
+    let k_biased = shifted
+        .to_bits()
+        .wrapping_sub(ROUNDING_BITS)
+        .wrapping_add(K_BIAS);
+    // x − k·ln2/8 in two parts: the first product is exact, so is the difference.
+    let r_hi = x - k_float * EXP_STEP_HI;
+    let t = k_float * EXP_STEP_LO;
+    let r = r_hi - t;
+    let r_lost = (r_hi - r) - t;
+    // e^r − 1 for |r| ≤ ln2/16 + ε, Taylor to r⁹/9! (the next term is below 2⁻⁶⁴).
+    let f = &INVERSE_FACTORIALS;
+    let p = r
+        + (r * r)
+            * (f[2]
+                + r * (f[3]
+                    + r * (f[4] + r * (f[5] + r * (f[6] + r * (f[7] + r * (f[8] + r * f[9])))))));
+    let j = k_biased & 7;
+    let (t_hi, t_lo) = (pick(&EXP_TABLE_HI, j), pick(&EXP_TABLE_LO, j));
+    let tail = t_hi * (p + r_lost) + t_lo;
+    let (hi, lo) = fast_two_sum(t_hi, tail);
+    // k div 8 = m, biased by 2¹⁷; 2^m as 2^⌊m/2⌋ · 2^(m−⌊m/2⌋).
+    let m_biased = k_biased >> 3;
+    let half = m_biased >> 1;
+    let rest = m_biased - half;
+    (
+        hi,
+        lo,
+        pow2_biased(half, K_BIAS >> 4),
+        pow2_biased(rest, K_BIAS >> 4),
+    )
+}
+
+/// eˣ.
+// Always inlined, so that loops over it vectorise.
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    let clamped = select(x > 710.0, 710.0, select(x < -746.0, -746.0, x));
+    let (hi, _, s1, s2) = exp_parts(clamped);
+    let y = (hi * s1) * s2;
+    let y = select(x > EXP_OVERFLOW, f64::INFINITY, y);
+    let y = select(x < EXP_UNDERFLOW, 0.0, y);
+    select(x.is_nan(), x, y)
+}
+
+/// e^(−a) for a ≥ 0 as a double-double (hi, lo), for the quotients of `tanh` and
+/// `logistic`. Accurate to about 2⁻⁵⁹ relative while e^(−a) is normal; beyond a = 700 the
+/// low part is 0 and the high part is `exp(−a)`.
+#[inline(always)]
+fn exp_negative_dd(a: f64) -> (f64, f64) {
+    let clamped = select(a > 746.0, 746.0, a);
+    let (hi, lo, s1, s2) = exp_parts(-clamped);
+    let (hi, lo) = ((hi * s1) * s2, select(a > 700.0, 0.0, (lo * s1) * s2));
+    (select(a > -EXP_UNDERFLOW, 0.0, hi), lo)
+}
+
+/// n / d for double-doubles n and d with d ∈ [1, 2]: the rounded quotient of the high
+/// parts corrected by the exact residual, so the result is within about 0.5 ulp.
+#[inline(always)]
+fn divide_dd(n_hi: f64, n_lo: f64, d_hi: f64, d_lo: f64) -> f64 {
+    let inverse = 1.0 / d_hi;
+    let q = n_hi * inverse;
+    let (p, p_err) = two_product(q, d_hi);
+    // n_hi − p is exact (the two are within a few ulp of each other).
+    let residual = (((n_hi - p) - p_err) + n_lo) - q * d_lo;
+    q + residual * inverse
+}
+
+/// The logistic function 1 / (1 + e^(−x)), the sigmoid activation.
+// Always inlined, so that loops over it vectorise.
+#[inline(always)]
+pub fn logistic(x: f64) -> f64 {
+    let a = x.abs();
+    let (e_hi, e_lo) = exp_negative_dd(a);
+    let (d_hi, d_err) = fast_two_sum(1.0, e_hi);
+    let d_lo = d_err + e_lo;
+    // σ(x) = 1/(1 + e^(−|x|)) for x ≥ 0, e^(−|x|)/(1 + e^(−|x|)) below.
+    let negative = x < 0.0;
+    let (n_hi, n_lo) = (select(negative, e_hi, 1.0), select(negative, e_lo, 0.0));
+    let y = divide_dd(n_hi, n_lo, d_hi, d_lo);
+    select(x.is_nan(), x, y)
+}
+
+/// Below this, tanh uses its Taylor series (8 terms reach 2⁻⁵⁸); above, e^(−2|x|).
+const TANH_SERIES_LIMIT: f64 = 0.125;
+
+/// The hyperbolic tangent.
+// Always inlined, so that loops over it vectorise.
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    let a = x.abs();
+    // tanh(22) rounds to 1; clamping keeps e^(−2a) normal.
+    let clamped = select(a > 22.0, 22.0, a);
+    let (u_hi, u_lo) = exp_negative_dd(2.0 * clamped);
+    // (1 − u) / (1 + u), both parts carried exactly.
+    let (n_hi, n_err) = fast_two_sum(1.0, -u_hi);
+    let (d_hi, d_err) = fast_two_sum(1.0, u_hi);
+    let far = divide_dd(n_hi, n_err - u_lo, d_hi, d_err + u_lo);
+    let z = a * a;
+    let c = &TANH_TAYLOR;
+    let series = z
+        * (c[0]
+            + z * (c[1]
+                + z * (c[2] + z * (c[3] + z * (c[4] + z * (c[5] + z * (c[6] + z * c[7])))))));
+    let near = a + a * series;
+    let y = select(a < TANH_SERIES_LIMIT, near, far);
+    let y = f64::from_bits(y.to_bits() | (x.to_bits() & (1 << 63)));
+    select(x.is_nan(), x, y)
+}
+
+/// ln x (−∞ at 0, NaN below).
+pub fn ln(x: f64) -> f64 {
+    if x.is_nan() || x < 0.0 {
+        return f64::NAN;
+    }
+    if x == 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    if x.is_infinite() {
+        return x;
+    }
+    let (mut x, mut exponent) = (x, 0i64);
+    if !x.is_normal() {
+        x *= f64::from_bits((1023 + 54) << 52);
+        exponent -= 54;
+    }
+    let bits = x.to_bits();
+    exponent += ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let mut m = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
+    if m > std::f64::consts::SQRT_2 {
+        m *= 0.5;
+        exponent += 1;
+    }
+    // ln(1 + f) = f − f²/2 + s·(f²/2 + R(s²)), s = f/(2 + f), where 2·atanh(s) =
+    // 2s + s·R(s²); f is exact and every other term is small, so the error stays near
+    // the last rounding.
+    let f = m - 1.0;
+    let s = f / (2.0 + f);
+    let z = s * s;
+    let r = z
+        * (2.0 / 3.0
+            + z * (2.0 / 5.0
+                + z * (2.0 / 7.0
+                    + z * (2.0 / 9.0
+                        + z * (2.0 / 11.0
+                            + z * (2.0 / 13.0
+                                + z * (2.0 / 15.0
+                                    + z * (2.0 / 17.0 + z * (2.0 / 19.0 + z * (2.0 / 21.0))))))))));
+    let half_f_squared = 0.5 * f * f;
+    let e = exponent as f64;
+    let small = s * (half_f_squared + r) + e * LN2_LO;
+    // e·ln2 + f is summed exactly, so the small terms are added to it in one rounding.
+    let (sum, err) = two_sum(e * LN2_HI, f);
+    sum + (err - (half_f_squared - small))
+}
+
+/// A hash of every function's bits at fixed arguments across its range. Task fingerprints
+/// include it, so a worker whose maths differ in any last bit (another detmath, a build
+/// that let libm in) builds another fingerprint and is refused rather than trusted.
+pub fn fingerprint() -> u64 {
+    static HASH: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    *HASH.get_or_init(|| {
+        let functions: [fn(f64) -> f64; 6] = [exp, ln, tanh, logistic, sin, cos];
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        for f in functions {
+            for i in 0..200 {
+                // Arguments from 10⁻⁸ to about 10⁸, both signs, irregularly spaced.
+                let x = f64::from(i - 100) * 0.37 * exp(f64::from(i % 37) * 0.5 - 9.0);
+                h = (h ^ f(x).to_bits()).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+        h
+    })
+}
+
+/// xⁿ for an integer n ≥ 0 by binary powering, in a fixed order of multiplications
+/// (`f64::powi` lowers to a compiler runtime routine whose order is not ours to fix).
+pub fn powi(x: f64, n: u32) -> f64 {
+    let (mut base, mut n, mut result) = (x, n, 1.0);
+    while n > 0 {
+        if n & 1 == 1 {
+            result *= base;
+        }
+        base *= base;
+        n >>= 1;
+    }
+    result
+}
