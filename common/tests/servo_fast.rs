@@ -122,10 +122,10 @@ fn fingerprint_is_stable_and_tells_the_sets_apart() {
     assert_eq!(test.fingerprint(), again.fingerprint());
     // Pinned literals: a change here means workers built before it simulate another task.
     // They moved when pose generation and the maths fingerprint came to detmath.
-    assert_eq!(test.fingerprint(), "0c16c5e77f1ca4bc");
+    assert_eq!(test.fingerprint(), "77e7d3d85f7c07a9");
     assert_eq!(
         ServoTask::new(PoseSet::Train).fingerprint(),
-        "cd3466e66345ceff"
+        "fc8c709bb750d563"
     );
     assert_ne!(
         test.fingerprint(),

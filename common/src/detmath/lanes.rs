@@ -21,7 +21,7 @@ macro_rules! in_place {
 
 in_place! {
     /// `v ← tanh v` for every element.
-    tanh => super::tanh;
+    tanh => super::tanh_branch_free;
     /// `v ← logistic v` for every element.
     logistic => super::logistic;
     /// `v ← eᵛ` for every element.

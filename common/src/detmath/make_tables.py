@@ -96,10 +96,10 @@ def bernoulli(n):
 
 B = bernoulli(40)
 coeffs = []
-for n in range(2, 11):
+for n in range(2, 10):
     f = Fraction(2 ** (2 * n) * (2 ** (2 * n) - 1)) * B[2 * n] / Fraction(mpmath.factorial(2 * n).__int__())
     coeffs.append(mpf(f.numerator) / f.denominator)
-w("/// tanh's Taylor coefficients of x³, x⁵, …, x¹⁹.")
+w("/// tanh's Taylor coefficients of x³, x⁵, …, x¹⁷.")
 w("pub(super) const TANH_TAYLOR: [f64; %d] = [" % len(coeffs))
 for c in coeffs:
     w("    %s," % bits(c))

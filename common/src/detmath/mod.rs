@@ -53,6 +53,17 @@ fn select(condition: bool, a: f64, b: f64) -> f64 {
     f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
 }
 
+/// c₀ + c₁z + … + c₇z⁷ by Estrin's scheme: a third of Horner's dependency chain, which
+/// is what a scalar caller (the pole physics) waits on.
+#[inline(always)]
+fn estrin8(z: f64, c: &[f64; 8]) -> f64 {
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let low = (c[0] + c[1] * z) + z2 * (c[2] + c[3] * z);
+    let high = (c[4] + c[5] * z) + z2 * (c[6] + c[7] * z);
+    low + z4 * high
+}
+
 /// a + b as the rounded sum and its exact error, for |a| ≥ |b| (Dekker).
 #[inline(always)]
 fn fast_two_sum(a: f64, b: f64) -> (f64, f64) {
@@ -133,11 +144,8 @@ fn exp_parts(x: f64) -> (f64, f64, f64, f64) {
     let r_lost = (r_hi - r) - t;
     // e^r − 1 for |r| ≤ ln2/16 + ε, Taylor to r⁹/9! (the next term is below 2⁻⁶⁴).
     let f = &INVERSE_FACTORIALS;
-    let p = r
-        + (r * r)
-            * (f[2]
-                + r * (f[3]
-                    + r * (f[4] + r * (f[5] + r * (f[6] + r * (f[7] + r * (f[8] + r * f[9])))))));
+    let coefficients = [f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9]];
+    let p = r + (r * r) * estrin8(r, &coefficients);
     let j = k_biased & 7;
     let (t_hi, t_lo) = (pick(&EXP_TABLE_HI, j), pick(&EXP_TABLE_LO, j));
     let tail = t_hi * (p + r_lost) + t_lo;
@@ -207,28 +215,51 @@ pub fn logistic(x: f64) -> f64 {
 /// Below this, tanh uses its Taylor series (8 terms reach 2⁻⁵⁸); above, e^(−2|x|).
 const TANH_SERIES_LIMIT: f64 = 0.125;
 
-/// The hyperbolic tangent.
-// Always inlined, so that loops over it vectorise.
+/// tanh a for 0 ≤ a < `TANH_SERIES_LIMIT`: its Taylor series.
 #[inline(always)]
-pub fn tanh(x: f64) -> f64 {
-    let a = x.abs();
+fn tanh_near(a: f64) -> f64 {
+    let z = a * a;
+    a + a * (z * estrin8(z, &TANH_TAYLOR))
+}
+
+/// tanh a for a ≥ `TANH_SERIES_LIMIT` (or NaN): (1 − u)/(1 + u) with u = e^(−2a), both
+/// parts carried exactly.
+#[inline(always)]
+fn tanh_far(a: f64) -> f64 {
     // tanh(22) rounds to 1; clamping keeps e^(−2a) normal.
     let clamped = select(a > 22.0, 22.0, a);
     let (u_hi, u_lo) = exp_negative_dd(2.0 * clamped);
-    // (1 − u) / (1 + u), both parts carried exactly.
     let (n_hi, n_err) = fast_two_sum(1.0, -u_hi);
     let (d_hi, d_err) = fast_two_sum(1.0, u_hi);
-    let far = divide_dd(n_hi, n_err - u_lo, d_hi, d_err + u_lo);
-    let z = a * a;
-    let c = &TANH_TAYLOR;
-    let series = z
-        * (c[0]
-            + z * (c[1]
-                + z * (c[2] + z * (c[3] + z * (c[4] + z * (c[5] + z * (c[6] + z * c[7])))))));
-    let near = a + a * series;
-    let y = select(a < TANH_SERIES_LIMIT, near, far);
+    divide_dd(n_hi, n_err - u_lo, d_hi, d_err + u_lo)
+}
+
+/// tanh |x| given the sign and NaN of x back.
+#[inline(always)]
+fn tanh_signed(x: f64, y: f64) -> f64 {
     let y = f64::from_bits(y.to_bits() | (x.to_bits() & (1 << 63)));
     select(x.is_nan(), x, y)
+}
+
+/// The hyperbolic tangent. It computes only the branch its argument needs; loops use
+/// [`tanh_branch_free`], which computes both and gives the same bits.
+#[inline]
+pub fn tanh(x: f64) -> f64 {
+    let a = x.abs();
+    let y = if a < TANH_SERIES_LIMIT {
+        tanh_near(a)
+    } else {
+        tanh_far(a)
+    };
+    tanh_signed(x, y)
+}
+
+/// `tanh` with both branches computed and one selected, so that loops over it
+/// vectorise (always inlined for that).
+#[inline(always)]
+pub fn tanh_branch_free(x: f64) -> f64 {
+    let a = x.abs();
+    tanh_signed(x, select(a < TANH_SERIES_LIMIT, tanh_near(a), tanh_far(a)))
 }
 
 /// ln x (−∞ at 0, NaN below).

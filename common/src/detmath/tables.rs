@@ -61,8 +61,8 @@ pub(super) const TWO_OVER_PI_BITS: [u64; 20] = [
     0xf0cfbc209af4361d,
 ];
 
-/// tanh's Taylor coefficients of x³, x⁵, …, x¹⁹.
-pub(super) const TANH_TAYLOR: [f64; 9] = [
+/// tanh's Taylor coefficients of x³, x⁵, …, x¹⁷.
+pub(super) const TANH_TAYLOR: [f64; 8] = [
     f64::from_bits(0xbfd5555555555555),
     f64::from_bits(0x3fc1111111111111),
     f64::from_bits(0xbfaba1ba1ba1ba1c),
@@ -71,5 +71,4 @@ pub(super) const TANH_TAYLOR: [f64; 9] = [
     f64::from_bits(0x3f6d6d3d0e157de0),
     f64::from_bits(0xbf57da36452b75e3),
     f64::from_bits(0x3f43558248036744),
-    f64::from_bits(0xbf2f57d7734d1664),
 ];

@@ -4,7 +4,7 @@
 //! (Payne and Hanek), so even sin(1e300) is right to the last bit.
 
 use super::tables::*;
-use super::{INVERSE_FACTORIALS, ROUNDING, ROUNDING_BITS, select, two_product, two_sum};
+use super::{INVERSE_FACTORIALS, ROUNDING, ROUNDING_BITS, estrin8, select, two_product, two_sum};
 
 /// Below this |x| sin(x) rounds to x and cos(x) to 1.
 const TINY: f64 = 1.0 / (1u64 << 27) as f64;
@@ -17,11 +17,7 @@ const MEDIUM_LIMIT: f64 = (1u64 << 20) as f64;
 fn sin_kernel(r: f64, r_lo: f64) -> f64 {
     let f = &INVERSE_FACTORIALS;
     let z = r * r;
-    let s = z
-        * (-f[3]
-            + z * (f[5]
-                + z * (-f[7]
-                    + z * (f[9] + z * (-f[11] + z * (f[13] + z * (-f[15] + z * f[17])))))));
+    let s = z * estrin8(z, &[-f[3], f[5], -f[7], f[9], -f[11], f[13], -f[15], f[17]]);
     // sin(r + δ) ≈ sin r + δ·(1 − r²/2).
     r + (r * s + r_lo * (1.0 - 0.5 * z))
 }
@@ -35,12 +31,11 @@ fn cos_kernel(r: f64, r_lo: f64) -> f64 {
     let half = 0.5 * z;
     let w = 1.0 - half;
     let w_lost = (1.0 - w) - half;
-    let c = z
-        * z
-        * (f[4]
-            + z * (-f[6]
-                + z * (f[8]
-                    + z * (-f[10] + z * (f[12] + z * (-f[14] + z * (f[16] - z * f[18])))))));
+    let c = (z * z)
+        * estrin8(
+            z,
+            &[f[4], -f[6], f[8], -f[10], f[12], -f[14], f[16], -f[18]],
+        );
     // cos(r + δ) ≈ cos r − δ·r.
     w + (((w_lost - 0.5 * z_lo) + c) - r * r_lo)
 }
@@ -132,7 +127,10 @@ fn reduce_large(x: f64) -> (u64, f64, f64) {
 
 #[inline(always)]
 fn reduce(x: f64) -> (u64, f64, f64) {
-    if x.abs() < MEDIUM_LIMIT {
+    if x.abs() < std::f64::consts::FRAC_PI_4 {
+        // What `reduce_medium` gives here (q = 0, exactly x), without its work.
+        (0, x, 0.0)
+    } else if x.abs() < MEDIUM_LIMIT {
         reduce_medium(x)
     } else if x.is_finite() {
         reduce_large(x)

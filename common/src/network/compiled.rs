@@ -388,7 +388,7 @@ fn run_block(
             Activation::Linear => {}
             Activation::Tanh => {
                 for v in out.iter_mut() {
-                    *v = detmath::tanh(*v);
+                    *v = detmath::tanh_branch_free(*v);
                 }
             }
             Activation::Sigmoid => {
