@@ -1,6 +1,7 @@
 //! One fitness evaluation of the servo task (937 poses, one thread), fast path against the
 //! normative path as the baseline. Run with
-//! `cargo run --release -p eant-common --example servo_bench`.
+//! `cargo run --release -p eant-common --example servo_bench` (`EANT_KERNEL=avx2` before it
+//! forces a kernel).
 
 mod support;
 
@@ -18,18 +19,34 @@ fn time_us(repeats: usize, iters: usize, f: impl FnMut()) -> f64 {
 }
 
 fn main() {
+    // EANT_KERNEL=avx2 (or portable, avx512) times the fast path on that kernel.
+    if let Ok(name) = std::env::var("EANT_KERNEL") {
+        let kernel = name.parse().expect("a kernel name");
+        eant_common::simd::set_default_kernel(kernel).expect("a kernel this CPU runs");
+    }
     let task = ServoTask::new(PoseSet::Test);
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    for (name, genome) in [
-        ("minimal 10-3", Genome::minimal(10, 3).expect("valid")),
+    // A grown champion too: beyond-robust's, 40 neurons and 180 weights, with its own weights.
+    let champion = Genome::from_json(include_str!(
+        "../../experiments/results/beyond-robust-s1-g9.json"
+    ))
+    .expect("a committed champion");
+    for (name, genome, random_weights) in [
+        ("minimal 10-3", Genome::minimal(10, 3).expect("valid"), true),
         (
             "10-8-3 tanh",
             Genome::one_hidden_layer(10, 8, 3).expect("valid"),
+            true,
         ),
+        ("beyond-robust-s1-g9 (40 neurons)", champion, false),
     ] {
-        let w: Vec<f64> = (0..genome.weight_count())
-            .map(|_| rng.random_range(-0.1..0.1))
-            .collect();
+        let w: Vec<f64> = if random_weights {
+            (0..genome.weight_count())
+                .map(|_| rng.random_range(-0.1..0.1))
+                .collect()
+        } else {
+            genome.weights()
+        };
         let genome = genome.with_weights(&w).expect("weights fit");
         let mut fast = FastEvaluator::new(&task, &genome).expect("shape fits");
         let fast_us = time_us(15, 300, || {
@@ -48,9 +65,9 @@ fn main() {
             );
         });
         println!(
-            "{{\"genome\":\"{name}\",\"weights\":{},\"poses\":937,\"avx2\":{},\"fast_us_per_eval\":{fast_us:.2},\"evals_per_second\":{:.0},\"portable_us_per_eval\":{portable_us:.2},\"normative_us_per_eval\":{normative_us:.1},\"speedup\":{:.1}}}",
+            "{{\"genome\":\"{name}\",\"weights\":{},\"poses\":937,\"kernel\":\"{}\",\"fast_us_per_eval\":{fast_us:.2},\"evals_per_second\":{:.0},\"portable_us_per_eval\":{portable_us:.2},\"normative_us_per_eval\":{normative_us:.1},\"speedup\":{:.1}}}",
             genome.weight_count(),
-            eant_common::simd::has_avx2(),
+            Kernel::Auto.resolve(),
             1e6 / fast_us,
             normative_us / fast_us
         );

@@ -1,6 +1,7 @@
 //! The functions over slices, in place, on a chosen SIMD kernel. Each kernel runs the
-//! scalar code on wider registers (the main paths are branch-free, so the loops
-//! vectorise), and every kernel gives the scalar function's bits.
+//! scalar code on wider registers, and every kernel gives the scalar function's bits.
+//! `tanh`, `logistic` and `exp` are branch-free, so their loops vectorise; `ln`, `sin`
+//! and `cos` branch on their argument's range and run lane by lane.
 
 use crate::simd::kernel_fn;
 

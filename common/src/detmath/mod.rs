@@ -6,9 +6,9 @@
 //! crate).
 //!
 //! Each function is within 1 ulp of the exact result (measured over 10⁷ points per
-//! function against 128-bit references; see `examples/detmath_accuracy.rs`). `exp`,
-//! `logistic` and `tanh` have no branches on their main path, so loops over them
-//! vectorise; the [`lanes`] forms run such loops on every SIMD kernel with the scalar bits.
+//! function against 192-bit references; see `examples/detmath_accuracy.rs`). `exp`,
+//! `logistic` and `tanh_branch_free` have no branches, so loops over them vectorise; the
+//! [`lanes`] forms run loops on every SIMD kernel with the scalar functions' bits.
 //!
 //! The constants come from `make_tables.py` (mpmath at 1,400 bits) into `tables.rs`.
 
