@@ -35,17 +35,6 @@ impl Tally {
     }
 }
 
-fn ulps_apart(a: f64, b: f64) -> u64 {
-    if a == b || (a.is_nan() && b.is_nan()) {
-        return 0;
-    }
-    let ordered = |x: f64| {
-        let bits = x.to_bits() as i64;
-        if bits < 0 { i64::MIN - bits } else { bits }
-    };
-    (ordered(a) as i128 - ordered(b) as i128).unsigned_abs() as u64
-}
-
 fn measure(f: Function, xs: &[f64]) -> Tally {
     let mut reference = Reference::default();
     let (ours, libm) = (f.ours(), f.libm());
@@ -58,7 +47,7 @@ fn measure(f: Function, xs: &[f64]) -> Tally {
         }
         t.correctly_rounded += u64::from(error <= 0.5);
         t.libm_worst = t.libm_worst.max(reference.ulp_error(f, x, l));
-        let apart = ulps_apart(y, l);
+        let apart = eant_common::detmath::ulp_distance(y, l);
         if apart > t.from_libm {
             (t.from_libm, t.from_libm_at) = (apart, x);
         }

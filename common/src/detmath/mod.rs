@@ -327,6 +327,19 @@ pub fn fingerprint() -> u64 {
     })
 }
 
+/// The number of doubles between a and b (0 for equal values and for two NaNs), counted
+/// across zero: the distance in units in the last place that tests and benchmarks report.
+pub fn ulp_distance(a: f64, b: f64) -> u64 {
+    if a == b || (a.is_nan() && b.is_nan()) {
+        return 0;
+    }
+    let ordered = |x: f64| {
+        let bits = x.to_bits() as i64;
+        if bits < 0 { i64::MIN - bits } else { bits }
+    };
+    (ordered(a) as i128 - ordered(b) as i128).unsigned_abs() as u64
+}
+
 /// xⁿ for an integer n ≥ 0 by binary powering, in a fixed order of multiplications
 /// (`f64::powi` lowers to a compiler runtime routine whose order is not ours to fix).
 pub fn powi(x: f64, n: u32) -> f64 {

@@ -4,17 +4,8 @@
 use super::*;
 use crate::simd::Kernel;
 
-/// Distance in units in the last place, across zero and signs (0 for equal values and for
-/// two NaNs).
-pub(crate) fn ulps(a: f64, b: f64) -> u64 {
-    if a == b || (a.is_nan() && b.is_nan()) {
-        return 0;
-    }
-    let ordered = |x: f64| {
-        let bits = x.to_bits() as i64;
-        if bits < 0 { i64::MIN - bits } else { bits }
-    };
-    (ordered(a) as i128 - ordered(b) as i128).unsigned_abs() as u64
+fn ulps(a: f64, b: f64) -> u64 {
+    ulp_distance(a, b)
 }
 
 /// Points spread over [lo, hi]: a fixed grid plus integer-hash jitter.

@@ -146,33 +146,30 @@ fn by_quadrant(quadrant: u64, sin_r: f64, cos_r: f64) -> f64 {
     select(quadrant & 2 == 0, v, -v)
 }
 
+/// sin(quadrant·π/2 + r + r_lo), computing only the kernel the quadrant needs.
+#[inline(always)]
+fn sin_in_quadrant(quadrant: u64, r: f64, r_lo: f64) -> f64 {
+    let v = if quadrant & 1 == 1 {
+        cos_kernel(r, r_lo)
+    } else {
+        sin_kernel(r, r_lo)
+    };
+    select(quadrant & 2 == 0, v, -v)
+}
+
 /// sin x.
 #[inline]
 pub fn sin(x: f64) -> f64 {
     let (quadrant, r, r_lo) = reduce(x);
-    let odd = quadrant & 1 == 1;
-    // One kernel per call: the quadrant says which.
-    let v = if odd {
-        cos_kernel(r, r_lo)
-    } else {
-        sin_kernel(r, r_lo)
-    };
-    let y = select(quadrant & 2 == 0, v, -v);
+    let y = sin_in_quadrant(quadrant, r, r_lo);
     select(x.abs() < TINY, x, select(x.is_finite(), y, f64::NAN))
 }
 
-/// cos x.
+/// cos x = sin(x + π/2).
 #[inline]
 pub fn cos(x: f64) -> f64 {
     let (quadrant, r, r_lo) = reduce(x);
-    let quadrant = (quadrant + 1) & 3;
-    let odd = quadrant & 1 == 1;
-    let v = if odd {
-        cos_kernel(r, r_lo)
-    } else {
-        sin_kernel(r, r_lo)
-    };
-    let y = select(quadrant & 2 == 0, v, -v);
+    let y = sin_in_quadrant((quadrant + 1) & 3, r, r_lo);
     select(x.abs() < TINY, 1.0, select(x.is_finite(), y, f64::NAN))
 }
 
