@@ -14,19 +14,22 @@ const SMALL: &str = "generations = 3\nmax_population = 3\n[cmaes]\nmax_fevals = 
 fn two_worker_processes_give_the_in_process_champion() {
     let config = scratch("cluster-two.toml", SMALL);
     let reference = in_process_champion(&config, "reference-two");
-    let out = out_dir("two-workers");
-    let master = Master::start(&config, &out, &[]);
+    let champion = cluster_champion(&config, "two-workers", [("w1", &[]), ("w2", &[])]);
+    assert_eq!(champion, reference);
+}
+
+/// The champion of a run on a master and two worker processes, each started with its
+/// name and extra arguments.
+fn cluster_champion(config: &std::path::Path, name: &str, workers: [(&str, &[&str]); 2]) -> String {
+    let out = out_dir(name);
+    let master = Master::start(config, &out, &[]);
     let address = master.address();
-    let mut workers = [
-        start_worker(&address, "w1", &[]),
-        start_worker(&address, "w2", &[]),
-    ];
+    let mut workers = workers.map(|(name, extra)| start_worker(&address, name, extra));
     master.finish();
     for worker in &mut workers {
         assert!(worker.wait().unwrap().success(), "a worker failed");
     }
-    let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
-    assert_eq!(champion, reference);
+    std::fs::read_to_string(out.join("champion.json")).unwrap()
 }
 
 /// Workers computing on different SIMD kernels (and the in-process run on the widest this
@@ -44,18 +47,14 @@ fn workers_on_different_kernels_give_the_in_process_champion() {
     } else {
         "portable"
     };
-    let out = out_dir("kernel-workers");
-    let master = Master::start(&config, &out, &[]);
-    let address = master.address();
-    let mut workers = [
-        start_worker(&address, "portable", &["--kernel", "portable"]),
-        start_worker(&address, second, &["--kernel", second]),
-    ];
-    master.finish();
-    for worker in &mut workers {
-        assert!(worker.wait().unwrap().success(), "a worker failed");
-    }
-    let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
+    let champion = cluster_champion(
+        &config,
+        "kernel-workers",
+        [
+            ("portable", &["--kernel", "portable"]),
+            (second, &["--kernel", second]),
+        ],
+    );
     assert_eq!(champion, reference);
 }
 
