@@ -4,10 +4,6 @@
 use super::*;
 use crate::simd::Kernel;
 
-fn ulps(a: f64, b: f64) -> u64 {
-    ulp_distance(a, b)
-}
-
 /// Points spread over [lo, hi]: a fixed grid plus integer-hash jitter.
 fn points(lo: f64, hi: f64, count: u64) -> impl Iterator<Item = f64> {
     (0..count).map(move |i| {
@@ -22,7 +18,7 @@ fn worst_against(
     libm: fn(f64) -> f64,
     xs: impl Iterator<Item = f64>,
 ) -> (u64, f64) {
-    xs.map(|x| (ulps(ours(x), libm(x)), x))
+    xs.map(|x| (ulp_distance(ours(x), libm(x)), x))
         .max_by_key(|&(u, _)| u)
         .unwrap_or((0, 0.0))
 }
@@ -48,7 +44,7 @@ fn exp_is_within_two_ulp_of_libm_and_handles_the_edges() {
     assert_eq!(exp(-0.0), 1.0);
     assert_eq!(exp(f64::NEG_INFINITY), 0.0);
     assert_eq!(exp(f64::INFINITY), f64::INFINITY);
-    assert!(ulps(exp(709.782_712_893_384), 709.782_712_893_384f64.exp()) <= 1);
+    assert!(ulp_distance(exp(709.782_712_893_384), 709.782_712_893_384f64.exp()) <= 1);
     assert_eq!(exp(709.79), f64::INFINITY);
     assert_eq!(exp(-745.2), 0.0);
     assert_eq!(exp(-745.13), f64::from_bits(1));

@@ -10,6 +10,7 @@ use super::{
     D_TOUCH, F, HALF_H, HALF_W, MARKERS, OUTPUT_SCALE, OUTPUTS, P_INV, P_TOUCH, ServoTask,
     StartPose, Z_STAR, sim,
 };
+use crate::detmath::select;
 use crate::genome::Genome;
 use crate::network::{CompiledNetwork, Workspace};
 use crate::simd::{Kernel, kernel_fn};
@@ -172,12 +173,4 @@ kernel_fn! {
     }
     errors.iter().fold(0.0, |total, &e| total + e)
 }
-}
-
-/// `if condition { a } else { b }` through bit masks: exact, and free of branches, so the
-/// pose loops vectorise even on SSE2, which has no blend instruction.
-#[inline(always)]
-fn select(condition: bool, a: f64, b: f64) -> f64 {
-    let mask = (condition as u64).wrapping_neg();
-    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
 }

@@ -271,7 +271,8 @@ impl CompiledNetwork {
         let Workspace {
             values, weights, ..
         } = ws;
-        self.run_neurons(values, weights, lanes, base, kernel);
+        // Every kernel does the same IEEE operations in the same order: the same bits.
+        kernel::run_neurons(kernel, self, values, weights, lanes, base);
         if self.recurrent {
             let n = self.neurons.len() * lanes;
             let (above, current) = values.split_at_mut(base * lanes);
@@ -279,19 +280,6 @@ impl CompiledNetwork {
         }
     }
 
-    /// Computes every neuron's row on `kernel`. The kernels do the same IEEE operations
-    /// in the same order (wider registers, never fused multiply-adds), so they give the
-    /// same bits.
-    fn run_neurons(
-        &self,
-        values: &mut [f64],
-        weights: &[f64],
-        lanes: usize,
-        base: usize,
-        kernel: Kernel,
-    ) {
-        kernel::run_neurons(kernel, self, values, weights, lanes, base);
-    }
     /// Output `o` of the last [`evaluate`](Self::evaluate), one value per lane.
     pub fn output<'w>(&self, ws: &'w Workspace, o: usize) -> &'w [f64] {
         &ws.values[self.output_rows[o] as usize * ws.lanes..][..ws.lanes]
