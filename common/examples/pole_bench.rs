@@ -1,8 +1,9 @@
-//! DPV on one core: control steps and episodes per second of the compiled evaluator (the
-//! engine's hot loop) on a balancing 100,000-step episode, against the reference
-//! interpreter and against a hand-written controller with no network at all (the
-//! simulator's own cost), all measured in this run; then the episode rate of a real
-//! search, whose episodes are mostly short. Run with
+//! DPV on one core: control steps per second on balancing 100,000-step episodes, eight
+//! side by side in SIMD lanes (the engine's hot loop: a search's candidates), one at a
+//! time through the compiled evaluator, through the reference interpreter and through a
+//! hand-written controller with no network at all (the simulator's own cost), all
+//! measured in this run; then the episode rate of a real search, whose episodes are
+//! mostly short. `EANT_KERNEL` picks the lanes' kernel. Run with
 //! `cargo run --release -p eant-common --example pole_bench`.
 
 mod support;
@@ -13,10 +14,19 @@ use std::time::Instant;
 use eant_common::config::{RunConfig, TaskName};
 use eant_common::exploit::{ExploitJob, ExploitSettings};
 use eant_common::genome::{Activation, Genome};
-use eant_common::pole::{LinearTanh, PoleKind, PoleSettings, PoleTask};
+use eant_common::network::CompiledNetwork;
+use eant_common::pole::{
+    Batch, LinearTanh, PoleKind, PoleSettings, PoleTask, STANDARD_START, SideBySide,
+};
+use eant_common::simd::Kernel;
 use eant_common::task::Task;
 
 fn main() {
+    // EANT_KERNEL=avx2 (or portable, avx512) runs the lanes on that kernel.
+    if let Ok(name) = std::env::var("EANT_KERNEL") {
+        let kernel = name.parse().expect("a kernel name");
+        eant_common::simd::set_default_kernel(kernel).expect("a kernel this CPU runs");
+    }
     let task = PoleTask::new(PoleKind::Dpv, PoleSettings::default());
     let w = [-0.3, -0.4, -2.8, -2.8, 2.2, 0.7];
     let genome = Genome::minimal_with(6, 1, Activation::Tanh)
@@ -34,16 +44,47 @@ fn main() {
     let compiled_s = support::median_seconds(5, 3, || {
         black_box(evaluator.error(black_box(&w)).expect("finite"));
     });
+    // Eight controllers near the reference, all balancing, stepped side by side in SIMD
+    // lanes: how a search's candidates run (`Evaluator::errors`).
+    let near: Vec<Vec<f64>> = (0..8)
+        .map(|k| w.iter().map(|v| v * (1.0 + 0.002 * k as f64)).collect())
+        .collect();
+    let network = CompiledNetwork::new(&genome);
+    let mut lanes = SideBySide::new(&network, PoleKind::Dpv.observe(), false);
+    let batch = Batch {
+        physics: task.physics(),
+        max_steps: steps,
+        track_jiggle: false,
+        stop_at_first_solver: false,
+        kernel: Kernel::Auto,
+    };
+    let mut side_by_side = || {
+        lanes
+            .run(&network, &batch, near.len(), |k| {
+                (&near[k], &STANDARD_START)
+            })
+            .expect("shape fits")
+    };
+    assert!(
+        side_by_side().iter().all(|e| e.balanced == steps),
+        "all eight balance"
+    );
+    let side_by_side_s = support::median_seconds(5, 1, || {
+        black_box(side_by_side());
+    }) / near.len() as f64;
     let interpreter_s = support::median_seconds(3, 1, || {
         black_box(task.assess_genome(black_box(&genome)).expect("shape fits"));
     });
     let per_second = |s: f64| steps as f64 / s;
     println!(
-        "{{\"task\":\"dpv\",\"episode_steps\":{steps},\"compiled_steps_per_second\":{:.0},\"compiled_episodes_per_second\":{:.1},\"hand_written_steps_per_second\":{:.0},\"interpreter_steps_per_second\":{:.0},\"compiled_over_hand_written\":{:.2},\"compiled_over_interpreter\":{:.2}}}",
+        "{{\"task\":\"dpv\",\"episode_steps\":{steps},\"kernel\":\"{}\",\"side_by_side_steps_per_second\":{:.0},\"compiled_steps_per_second\":{:.0},\"compiled_episodes_per_second\":{:.1},\"hand_written_steps_per_second\":{:.0},\"interpreter_steps_per_second\":{:.0},\"side_by_side_over_compiled\":{:.2},\"compiled_over_hand_written\":{:.2},\"compiled_over_interpreter\":{:.2}}}",
+        Kernel::Auto.resolve(),
+        per_second(side_by_side_s),
         per_second(compiled_s),
         1.0 / compiled_s,
         per_second(hand_s),
         per_second(interpreter_s),
+        compiled_s / side_by_side_s,
         hand_s / compiled_s,
         interpreter_s / compiled_s,
     );

@@ -4,6 +4,7 @@
 
 use crate::genome::Genome;
 use crate::network::NetworkError;
+use crate::optim::Candidates;
 
 /// Why a task cannot evaluate a controller.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -53,6 +54,23 @@ pub trait Evaluator {
     fn param_count(&self) -> usize;
     /// The task's error e(N) of the network with weights `params`.
     fn error(&mut self, params: &[f64]) -> Result<f64, TaskError>;
+    /// The errors of an optimiser iteration's `candidates`, in order, into `errors`
+    /// (cleared first). Under [`SuccessRule::ZeroError`] it stops after the first error
+    /// of 0, so `errors.len()` is the evaluations a one-by-one loop would count. Tasks
+    /// that run several candidates side by side override it with the same results; this
+    /// default calls [`error`](Self::error) on each.
+    fn errors(&mut self, candidates: &Candidates, errors: &mut Vec<f64>) -> Result<(), TaskError> {
+        let stop_at_zero = self.success_rule() == SuccessRule::ZeroError;
+        errors.clear();
+        for x in candidates.iter() {
+            let error = self.error(x)?;
+            errors.push(error);
+            if stop_at_zero && error == 0.0 {
+                break;
+            }
+        }
+        Ok(())
+    }
     fn success_rule(&self) -> SuccessRule {
         SuccessRule::None
     }

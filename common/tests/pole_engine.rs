@@ -6,10 +6,15 @@ use eant_common::config::{RunConfig, TaskName};
 use eant_common::driver::{MemoryReporter, run_in_process};
 use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult, Solved};
 use eant_common::genome::{Activation, Gene, Genome};
+use eant_common::network::CompiledNetwork;
+use eant_common::optim::Candidates;
 use eant_common::optim::Termination;
 use eant_common::optim::cmaes::default_lambda;
-use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
-use eant_common::task::{QuadraticTask, SuccessRule, SuccessTest, Task};
+use eant_common::pole::{CompiledController, PoleKind, PoleSettings, PoleTask};
+use eant_common::simd::Kernel;
+use eant_common::task::{
+    Evaluator, QuadraticTask, SuccessRule, SuccessTest, Task, TaskError, check_finite,
+};
 
 fn job(config: &RunConfig, genome: Genome, seed: u64) -> ExploitJob {
     ExploitJob {
@@ -236,4 +241,152 @@ fn a_pole_run_finds_the_same_solution_at_the_same_count_on_one_thread_or_two() {
         "the run ends with its solution"
     );
     assert!(task.assess_genome(&a.genome).unwrap().solved);
+}
+
+/// A pole task whose evaluator hides the side-by-side `errors` and success test, so a
+/// search takes the trait's one-by-one default and the task's scalar success test.
+struct OneByOne(PoleTask);
+
+struct OneByOneEvaluator<'t> {
+    inner: Box<dyn Evaluator + 't>,
+    task: &'t PoleTask,
+    net: CompiledNetwork,
+}
+
+impl Evaluator for OneByOneEvaluator<'_> {
+    fn param_count(&self) -> usize {
+        self.inner.param_count()
+    }
+    fn error(&mut self, params: &[f64]) -> Result<f64, TaskError> {
+        self.inner.error(params)
+    }
+    fn success_rule(&self) -> SuccessRule {
+        self.inner.success_rule()
+    }
+    fn success_test(&mut self, params: &[f64]) -> Result<Option<SuccessTest>, TaskError> {
+        check_finite(params)?;
+        let mut controller = CompiledController::new(&self.net, params)?;
+        Ok(self.task.success_test(&mut controller))
+    }
+}
+
+impl Task for OneByOne {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn inputs(&self) -> usize {
+        self.0.inputs()
+    }
+    fn outputs(&self) -> usize {
+        self.0.outputs()
+    }
+    fn fingerprint(&self) -> String {
+        self.0.fingerprint()
+    }
+    fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
+        Ok(Box::new(OneByOneEvaluator {
+            inner: self.0.evaluator(genome)?,
+            task: &self.0,
+            net: CompiledNetwork::new(genome),
+        }))
+    }
+}
+
+/// Candidates side by side in SIMD lanes (on every kernel the machine runs) give a search
+/// the one-by-one results to the bit: the same solver at the same count (DPV), the same
+/// success tests and champion (DPNV, recurrent).
+#[test]
+fn side_by_side_searches_give_the_one_by_one_results_on_every_kernel() {
+    let dpv_config = RunConfig::preset(TaskName::Dpv);
+    let dpnv_config = RunConfig {
+        cmaes: eant_common::config::CmaesConfig {
+            max_fevals: 600,
+            ..RunConfig::preset(TaskName::Dpnv).cmaes
+        },
+        ..RunConfig::preset(TaskName::Dpnv)
+    };
+    let cases = [
+        (
+            PoleKind::Dpv,
+            &dpv_config,
+            Genome::minimal_with(6, 1, Activation::Tanh).unwrap(),
+            5,
+        ),
+        (PoleKind::Dpnv, &dpnv_config, self_loop(3), 8),
+    ];
+    for (kind, config, genome, seed) in cases {
+        let reference = OneByOne(PoleTask::new(kind, PoleSettings::default()));
+        let job = job(config, genome.clone(), seed);
+        let expected = runs(&reference, &job);
+        for kernel in Kernel::supported() {
+            let task = OnKernel(PoleTask::new(kind, PoleSettings::default()), kernel);
+            assert_eq!(runs(&task, &job), expected, "{kind:?} on {kernel}");
+        }
+        if kind == PoleKind::Dpv {
+            assert!(
+                expected.iter().any(|r| r.solved.is_some()),
+                "a DPV run solves"
+            );
+        } else {
+            assert!(
+                expected.iter().any(|r| r.tests.generalization > 0),
+                "a DPNV test generalises"
+            );
+        }
+    }
+}
+
+/// A pole task whose evaluators run their lanes on one kernel.
+struct OnKernel(PoleTask, Kernel);
+
+impl Task for OnKernel {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn inputs(&self) -> usize {
+        self.0.inputs()
+    }
+    fn outputs(&self) -> usize {
+        self.0.outputs()
+    }
+    fn fingerprint(&self) -> String {
+        self.0.fingerprint()
+    }
+    fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
+        self.0.evaluator_on(genome, self.1)
+    }
+}
+
+/// A bad candidate fails the batch as it fails a one-by-one loop, unless a candidate
+/// before it solved; a batch of the wrong width is refused, naming the count.
+#[test]
+fn side_by_side_errors_refuse_bad_candidates_where_a_loop_would() {
+    let task = PoleTask::new(PoleKind::Dpv, PoleSettings::default());
+    let genome = Genome::minimal_with(6, 1, Activation::Tanh).unwrap();
+    let good = [-0.3, -0.4, -2.8, -2.8, 2.2, 0.7];
+    let bad = [0.3, 0.4, 2.8, 2.8, 2.2, 0.7];
+    let rows = |rows: &[&[f64]]| {
+        Candidates::from_points(6, rows.iter().flat_map(|r| r.iter().copied()).collect()).unwrap()
+    };
+    let nan = [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let mut errors = Vec::new();
+    for kernel in Kernel::supported() {
+        let mut evaluator = task.evaluator_on(&genome, kernel).unwrap();
+        let said = evaluator.errors(&rows(&[&bad, &bad, &nan, &good]), &mut errors);
+        assert_eq!(said, Err(TaskError::NonFiniteParameter { position: 0 }));
+        evaluator
+            .errors(&rows(&[&bad, &good, &nan]), &mut errors)
+            .unwrap();
+        assert_eq!(
+            errors.len(),
+            2,
+            "the solver ends the batch before the bad one"
+        );
+        assert_eq!(errors[1], 0.0);
+        let narrow = Candidates::from_points(5, vec![0.0; 10]).unwrap();
+        assert!(matches!(
+            evaluator.errors(&narrow, &mut errors),
+            Err(TaskError::Network(_))
+        ));
+    }
 }

@@ -19,7 +19,7 @@ mod tests;
 mod trig;
 
 use tables::*;
-pub use trig::{cos, sin, sincos};
+pub use trig::{SMALL_ANGLE_LIMIT, cos, sin, sincos, sincos_small_angle};
 
 /// Adding and subtracting 1.5·2⁵² rounds to the nearest integer (ties to even) for
 /// |x| < 2⁵¹, and leaves that integer in the low bits of the sum.
@@ -51,6 +51,28 @@ const EXP_UNDERFLOW: f64 = -745.133_219_101_941_1;
 pub(crate) fn select(condition: bool, a: f64, b: f64) -> f64 {
     let mask = (condition as u64).wrapping_neg();
     f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
+}
+
+/// `sincos` of `N` angles as one vector: the branch-free small-angle form for every lane,
+/// then the full function again for any lane at or beyond π/4 or not finite (rare in the
+/// physics that calls this), so the common case vectorises. The same bits as `sincos`.
+#[inline(always)]
+pub fn sincos_lanes<const N: usize>(angles: &[f64; N]) -> ([f64; N], [f64; N]) {
+    let (mut sines, mut cosines) = ([0.0; N], [0.0; N]);
+    let mut all_small = true;
+    for l in 0..N {
+        (sines[l], cosines[l]) = sincos_small_angle(angles[l]);
+        all_small &= angles[l].abs() < SMALL_ANGLE_LIMIT;
+    }
+    if !all_small {
+        for l in 0..N {
+            let small = angles[l].abs() < SMALL_ANGLE_LIMIT;
+            if !small {
+                (sines[l], cosines[l]) = sincos(angles[l]);
+            }
+        }
+    }
+    (sines, cosines)
 }
 
 /// c₀ + c₁z + … + c₇z⁷ by Estrin's scheme: a third of Horner's dependency chain, which

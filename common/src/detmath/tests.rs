@@ -230,3 +230,31 @@ fn every_kernel_gives_the_scalar_bits() {
         }
     }
 }
+
+/// The branch-free small-angle form is `sincos` itself wherever it applies: both signs of
+/// zero, subnormals, both sides of the tiny threshold and up to the last double below π/4.
+#[test]
+fn the_small_angle_sincos_gives_the_general_bits_below_a_quarter_pi() {
+    let below_limit = f64::from_bits(SMALL_ANGLE_LIMIT.to_bits() - 1);
+    let tiny = 1.0 / (1u64 << 27) as f64;
+    let mut xs = symmetric(points(0.0, below_limit, 20_001).chain([
+        0.0,
+        f64::from_bits(1),
+        1e-300,
+        f64::MIN_POSITIVE,
+        f64::from_bits(tiny.to_bits() - 1),
+        tiny,
+        f64::from_bits(tiny.to_bits() + 1),
+        below_limit,
+    ]));
+    xs.extend(points(0.0, 0.63, 5_001));
+    for x in xs {
+        let (s, c) = sincos_small_angle(x);
+        let (s_ref, c_ref) = sincos(x);
+        assert_eq!(
+            (s.to_bits(), c.to_bits()),
+            (s_ref.to_bits(), c_ref.to_bits()),
+            "at {x:e}"
+        );
+    }
+}

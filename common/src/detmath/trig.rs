@@ -173,6 +173,19 @@ pub fn cos(x: f64) -> f64 {
     select(x.abs() < TINY, 1.0, select(x.is_finite(), y, f64::NAN))
 }
 
+/// Below this |x| the reduction is exact and empty: q = 0, r = x, r_lo = 0.
+pub const SMALL_ANGLE_LIMIT: f64 = std::f64::consts::FRAC_PI_4;
+
+/// `sincos(x)` for |x| < [`SMALL_ANGLE_LIMIT`], with no branch, so that loops over lanes
+/// vectorise: the same kernels and selects as `sincos` with its reduction's
+/// (q, r, r_lo) = (0, x, 0). Outside that range the result is meaningless.
+#[inline(always)]
+pub fn sincos_small_angle(x: f64) -> (f64, f64) {
+    let (s, c) = (sin_kernel(x, 0.0), cos_kernel(x, 0.0));
+    let tiny = x.abs() < TINY;
+    (select(tiny, x, s), select(tiny, 1.0, c))
+}
+
 /// (sin x, cos x) from one reduction: the same bits as `sin` and `cos`.
 #[inline]
 pub fn sincos(x: f64) -> (f64, f64) {

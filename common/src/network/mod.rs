@@ -6,7 +6,7 @@
 mod compiled;
 mod interpreter;
 
-pub use compiled::{CompiledNetwork, Workspace};
+pub use compiled::{CompiledNetwork, LANES, LaneWorkspace, Lanes, Workspace};
 pub use interpreter::Interpreter;
 
 /// A mismatch between a network and the buffers it is given.

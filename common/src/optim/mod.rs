@@ -105,6 +105,12 @@ impl Candidates {
         }
     }
 
+    /// A fixed set of points laid end to end, `dim` coordinates each (to evaluate them
+    /// outside an optimiser); none when the length is not a multiple of `dim`.
+    pub fn from_points(dim: usize, points: Vec<f64>) -> Option<Self> {
+        (dim > 0 && points.len().is_multiple_of(dim)).then_some(Self { dim, points })
+    }
+
     pub fn dim(&self) -> usize {
         self.dim
     }

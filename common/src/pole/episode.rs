@@ -24,37 +24,24 @@ pub const BIAS_INPUT: f64 = 0.5;
 impl Observe {
     /// Inputs without the bias.
     pub fn width(self) -> usize {
+        self.sources().len()
+    }
+
+    /// Input k is `s[i] / d` for the k-th `(i, d)`. Divisions, not reciprocals, as the
+    /// spec's fixtures have them.
+    pub fn sources(self) -> &'static [(usize, f64)] {
         match self {
-            Observe::Dpv => 6,
-            Observe::Dpnv => 3,
-            Observe::SinglePole => 4,
+            Observe::Dpv => &[(0, 4.8), (1, 2.0), (2, 0.52), (3, 2.0), (4, 0.52), (5, 2.0)],
+            Observe::Dpnv => &[(0, 4.8), (2, 0.52), (4, 0.52)],
+            Observe::SinglePole => &[(0, 4.8), (1, 2.0), (2, 0.52), (3, 2.0)],
         }
     }
 
     /// Writes the inputs for `s` into `out` (its length says whether the bias follows).
-    /// Divisions, not reciprocals, as the spec's fixtures have them.
     #[inline]
     pub fn write(self, s: &State, out: &mut [f64]) {
-        match self {
-            Observe::Dpv => {
-                out[0] = s[0] / 4.8;
-                out[1] = s[1] / 2.0;
-                out[2] = s[2] / 0.52;
-                out[3] = s[3] / 2.0;
-                out[4] = s[4] / 0.52;
-                out[5] = s[5] / 2.0;
-            }
-            Observe::Dpnv => {
-                out[0] = s[0] / 4.8;
-                out[1] = s[2] / 0.52;
-                out[2] = s[4] / 0.52;
-            }
-            Observe::SinglePole => {
-                out[0] = s[0] / 4.8;
-                out[1] = s[1] / 2.0;
-                out[2] = s[2] / 0.52;
-                out[3] = s[3] / 2.0;
-            }
+        for (x, &(i, d)) in out.iter_mut().zip(self.sources()) {
+            *x = s[i] / d;
         }
         if let Some(bias) = out.get_mut(self.width()) {
             *bias = BIAS_INPUT;
@@ -111,31 +98,84 @@ pub fn run_episode(
     track_jiggle: bool,
 ) -> Episode {
     controller.reset();
-    let mut state = *start;
-    let mut window = [0.0; JIGGLE_WINDOW];
-    let mut balanced = 0u64;
-    while balanced < max_steps {
-        observe.write(&state, inputs);
+    let mut progress = Progress {
+        state: *start,
+        balanced: 0,
+        window: [0.0; JIGGLE_WINDOW],
+    };
+    continue_episode(
+        physics,
+        observe,
+        inputs,
+        controller,
+        &mut progress,
+        max_steps,
+        track_jiggle,
+    )
+}
+
+/// Where an episode stands between steps.
+pub(super) struct Progress {
+    pub state: State,
+    pub balanced: u64,
+    pub window: [f64; JIGGLE_WINDOW],
+}
+
+/// Runs an episode on from `progress` (with `controller` in the matching state) to its end.
+pub(super) fn continue_episode(
+    physics: &Physics,
+    observe: Observe,
+    inputs: &mut [f64],
+    controller: &mut dyn Controller,
+    progress: &mut Progress,
+    max_steps: u64,
+    track_jiggle: bool,
+) -> Episode {
+    let Progress {
+        state,
+        balanced,
+        window,
+    } = progress;
+    while *balanced < max_steps {
+        observe.write(state, inputs);
         let y = controller.act(inputs);
-        physics.control_step((y + 1.0) / 2.0, &mut state);
-        if physics.failed(&state) {
+        physics.control_step((y + 1.0) / 2.0, state);
+        if physics.failed(state) {
             break;
         }
         if track_jiggle {
-            window[(balanced % JIGGLE_WINDOW as u64) as usize] =
-                ((state[0].abs() + state[1].abs()) + state[2].abs()) + state[3].abs();
+            window[(*balanced % JIGGLE_WINDOW as u64) as usize] = jiggle_of(state);
         }
-        balanced += 1;
+        *balanced += 1;
     }
+    let jiggle = if track_jiggle {
+        window_sum(window, *balanced)
+    } else {
+        0.0
+    };
+    Episode {
+        balanced: *balanced,
+        jiggle,
+    }
+}
+
+/// Gruau's jiggle of one step's state: |x| + |ẋ| + |θ₁| + |θ̇₁|, in that order.
+#[inline(always)]
+pub(super) fn jiggle_of(s: &State) -> f64 {
+    ((s[0].abs() + s[1].abs()) + s[2].abs()) + s[3].abs()
+}
+
+/// The jiggle window's sum after `balanced` steps, oldest first (0 below a full window).
+pub(super) fn window_sum(window: &[f64; JIGGLE_WINDOW], balanced: u64) -> f64 {
     let mut jiggle = 0.0;
-    if track_jiggle && balanced >= JIGGLE_WINDOW as u64 {
+    if balanced >= JIGGLE_WINDOW as u64 {
         // Oldest first: the slot after the newest.
         let newest = ((balanced - 1) % JIGGLE_WINDOW as u64) as usize;
         for k in 1..=JIGGLE_WINDOW {
             jiggle += window[(newest + k) % JIGGLE_WINDOW];
         }
     }
-    Episode { balanced, jiggle }
+    jiggle
 }
 
 /// Gruau's fitness (spec section 8.3): 0.1·B/1000, plus 0.9·0.75/J once B > 100.

@@ -4,6 +4,7 @@
 //! before each one and keeps its recurrent state across its steps.
 
 mod episode;
+mod lanes;
 pub mod physics;
 
 pub use episode::{
@@ -11,12 +12,15 @@ pub use episode::{
     JIGGLE_WINDOW, LONG_STEPS, LinearTanh, Observe, generalization_starts, gruau_fitness,
     run_episode, success_test,
 };
+pub use lanes::{Batch, SideBySide};
 pub use physics::{Physics, STANDARD_START, State, force_from_output};
 
 use serde::{Deserialize, Serialize};
 
 use crate::genome::Genome;
 use crate::network::{CompiledNetwork, Interpreter, Workspace};
+use crate::optim::Candidates;
+use crate::simd::Kernel;
 use crate::task::{
     Evaluator, Fingerprint, SuccessRule, SuccessTest, Task, TaskError, check_finite,
 };
@@ -284,12 +288,32 @@ impl Controller for CompiledController<'_> {
 struct PoleEvaluator<'t> {
     task: &'t PoleTask,
     net: CompiledNetwork,
+    side_by_side: SideBySide,
+    kernel: Kernel,
 }
 
 impl PoleEvaluator<'_> {
     fn controller(&self, params: &[f64]) -> Result<CompiledController<'_>, TaskError> {
         check_finite(params)?;
         CompiledController::new(&self.net, params)
+    }
+
+    /// Fitness episodes of `candidates` side by side; under ZeroError up to the first
+    /// that balances. Candidates must be finite and of the right length.
+    fn episodes(
+        &mut self,
+        candidates: &Candidates,
+        count: usize,
+    ) -> Result<Vec<Episode>, TaskError> {
+        let batch = Batch {
+            physics: &self.task.physics,
+            max_steps: self.task.max_steps(),
+            track_jiggle: self.task.kind == PoleKind::Dpnv,
+            stop_at_first_solver: self.success_rule() == SuccessRule::ZeroError,
+            kernel: self.kernel,
+        };
+        let job = |k: usize| (candidates.get(k), &STANDARD_START);
+        Ok(self.side_by_side.run(&self.net, &batch, count, job)?)
     }
 }
 
@@ -303,6 +327,27 @@ impl Evaluator for PoleEvaluator<'_> {
         Ok(self.task.fitness_and_error(&episode).1)
     }
 
+    /// The candidates' episodes run side by side, each with its one-by-one bits.
+    fn errors(&mut self, candidates: &Candidates, errors: &mut Vec<f64>) -> Result<(), TaskError> {
+        errors.clear();
+        if candidates.is_empty() {
+            return Ok(());
+        }
+        if candidates.dim() != self.param_count() {
+            // The one-by-one path names the first candidate's fault.
+            return self.error(candidates.get(0)).map(|_| ());
+        }
+        // A one-by-one loop fails at the first bad candidate, unless one before it solved.
+        let bad = candidates.iter().position(|x| check_finite(x).is_err());
+        let episodes = self.episodes(candidates, bad.unwrap_or(candidates.len()))?;
+        errors.extend(episodes.iter().map(|e| self.task.fitness_and_error(e).1));
+        let solved = self.success_rule() == SuccessRule::ZeroError && errors.last() == Some(&0.0);
+        match bad {
+            Some(k) if !solved => check_finite(candidates.get(k)),
+            _ => Ok(()),
+        }
+    }
+
     fn success_rule(&self) -> SuccessRule {
         match self.task.kind {
             PoleKind::Sp | PoleKind::Dpv => SuccessRule::ZeroError,
@@ -311,7 +356,67 @@ impl Evaluator for PoleEvaluator<'_> {
     }
 
     fn success_test(&mut self, params: &[f64]) -> Result<Option<SuccessTest>, TaskError> {
-        Ok(self.task.success_test(&mut self.controller(params)?))
+        if self.task.kind != PoleKind::Dpnv {
+            return Ok(None);
+        }
+        let mut controller = self.controller(params)?;
+        let long = run_episode(
+            &self.task.physics,
+            self.task.kind.observe(),
+            &mut self.task.inputs_buffer(),
+            &mut controller,
+            &STANDARD_START,
+            LONG_STEPS,
+            false,
+        );
+        if long.balanced < LONG_STEPS {
+            return Ok(Some(SuccessTest {
+                long_test_steps: long.balanced,
+                generalization: None,
+                passed: false,
+            }));
+        }
+        // The 625 generalisation starts side by side, one weight vector in every lane.
+        let batch = Batch {
+            physics: &self.task.physics,
+            max_steps: GRUAU_STEPS,
+            track_jiggle: false,
+            stop_at_first_solver: false,
+            kernel: self.kernel,
+        };
+        let starts = &self.task.starts;
+        let episodes = self
+            .side_by_side
+            .run(&self.net, &batch, starts.len(), |k| (params, &starts[k]))?;
+        let score = episodes
+            .iter()
+            .filter(|e| e.balanced >= GENERALIZATION_PASS)
+            .count() as u32;
+        Ok(Some(SuccessTest {
+            long_test_steps: long.balanced,
+            generalization: Some(score),
+            passed: score >= GENERALIZATION_WIN,
+        }))
+    }
+}
+
+impl PoleTask {
+    /// [`Task::evaluator`] with its side-by-side episodes on a chosen SIMD kernel (every
+    /// kernel gives the same bits; this is for tests and benchmarks).
+    pub fn evaluator_on<'t>(
+        &'t self,
+        genome: &Genome,
+        kernel: Kernel,
+    ) -> Result<Box<dyn Evaluator + 't>, TaskError> {
+        self.check_shape(genome)?;
+        let net = CompiledNetwork::new(genome);
+        let side_by_side = SideBySide::new(&net, self.kind.observe(), self.settings.bias_input);
+        Ok(Box::new(PoleEvaluator {
+            task: self,
+            net,
+            side_by_side,
+            kernel,
+        }))
     }
 }
 
@@ -337,10 +442,6 @@ impl Task for PoleTask {
     }
 
     fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
-        self.check_shape(genome)?;
-        Ok(Box::new(PoleEvaluator {
-            task: self,
-            net: CompiledNetwork::new(genome),
-        }))
+        self.evaluator_on(genome, Kernel::Auto)
     }
 }

@@ -95,18 +95,35 @@ impl Physics {
     /// The derivative of `s` under force `force`, spec section 2 operation for operation.
     #[inline]
     pub fn derivative(&self, force: f64, s: &State) -> State {
+        let trig_long = sincos(s[2]);
+        let trig_short = if self.double {
+            sincos(s[4])
+        } else {
+            (0.0, 1.0)
+        };
+        self.derivative_from_trig(force, s, trig_long, trig_short)
+    }
+
+    /// [`derivative`](Self::derivative) given (sin θ₁, cos θ₁) and (sin θ₂, cos θ₂) (the
+    /// latter unused by the single pole): the one definition the lane form shares.
+    #[inline(always)]
+    pub(super) fn derivative_from_trig(
+        &self,
+        force: f64,
+        s: &State,
+        (s1, c1): (f64, f64),
+        (s2, c2): (f64, f64),
+    ) -> State {
         let force = if self.cart_friction {
             force - MU_CART * sign(s[1])
         } else {
             force
         };
         if !self.double {
-            return single_pole_derivative(force, s);
+            return single_pole_derivative(force, s, (s1, c1));
         }
-        let (th1, th1dot, th2, th2dot) = (s[2], s[3], s[4], s[5]);
-        let (s1, c1) = sincos(th1);
+        let (th1dot, th2dot) = (s[3], s[5]);
         let gs1 = G * s1;
-        let (s2, c2) = sincos(th2);
         let gs2 = G * s2;
         let ml1 = L1 * M1;
         let ml2 = L2 * M2;
@@ -169,10 +186,9 @@ impl Physics {
 
 /// Section 2 with one pole (m = 0.1, l = 0.5) and no pivot friction; the short pole's
 /// entries stay 0.
-#[inline]
-fn single_pole_derivative(force: f64, s: &State) -> State {
-    let (th, thdot) = (s[2], s[3]);
-    let (sn, c) = sincos(th);
+#[inline(always)]
+fn single_pole_derivative(force: f64, s: &State, (sn, c): (f64, f64)) -> State {
+    let thdot = s[3];
     let gs = G * sn;
     let ml = L1 * M1;
     let fi = ((ml * thdot) * thdot) * sn + (((0.75 * M1) * c) * gs);

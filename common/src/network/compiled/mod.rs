@@ -9,6 +9,9 @@
 //! does, so the two forms agree bit for bit.
 
 mod kernel;
+mod per_lane;
+
+pub use per_lane::{LANES, LaneWorkspace, Lanes};
 
 use super::NetworkError;
 use crate::genome::{Activation, Gene, Genome};
@@ -255,14 +258,37 @@ impl CompiledNetwork {
         if !ws.prepared || ws.weights.len() != self.connections.len() {
             return Err(NetworkError::NotPrepared);
         }
-        // One lane gains nothing from wide registers, and skips the dispatch.
-        let kernel = if ws.lanes == 1 {
-            Kernel::Portable
+        if ws.lanes == 1 {
+            self.step_one_lane(ws);
         } else {
-            Kernel::Auto
-        };
-        self.step(ws, kernel);
+            self.step(ws, Kernel::Auto);
+        }
         Ok(())
+    }
+
+    /// [`step`](Self::step) for one lane (an episode's controller): plain scalar sums and
+    /// the scalar activations, which compute only the branch they need; the same bits.
+    fn step_one_lane(&self, ws: &mut Workspace) {
+        let base = self.neuron_base();
+        let Workspace {
+            values, weights, ..
+        } = ws;
+        for (slot, op) in self.neurons.iter().enumerate() {
+            let range = op.connections.start as usize..op.connections.end as usize;
+            let mut sum = 0.0;
+            for (c, w) in self.connections[range.clone()].iter().zip(&weights[range]) {
+                sum += values[c.row as usize] * w;
+            }
+            values[base + slot] = match op.activation {
+                Activation::Linear => sum,
+                Activation::Tanh => crate::detmath::tanh(sum),
+                Activation::Sigmoid => crate::detmath::logistic(sum),
+            };
+        }
+        if self.recurrent {
+            let n = self.neurons.len();
+            values.copy_within(base..base + n, self.inputs + 1);
+        }
     }
 
     fn step(&self, ws: &mut Workspace, kernel: Kernel) {
