@@ -1,7 +1,8 @@
 //! detmath's accuracy over 10⁷ points per function (and the edge cases) against 192-bit
 //! references (astro-float), and its distance from this platform's libm. Run with
-//! `cargo run --release -p eant-common --example detmath_accuracy [-- POINTS]`; about ten
-//! minutes on two cores for the default 10⁷ points.
+//! `cargo run --release -p eant-common --example detmath_accuracy [-- POINTS [NAMES]]`
+//! (NAMES: a comma-separated subset such as `tanh,sin`); about 25 minutes on two cores for
+//! the default 10⁷ points of all six.
 
 #[path = "../tests/support/reference.rs"]
 mod reference;
@@ -61,8 +62,25 @@ fn main() {
         .nth(1)
         .map(|a| a.parse().expect("POINTS is a whole number"))
         .unwrap_or(10_000_000);
+    let only: Option<Vec<String>> = std::env::args()
+        .nth(2)
+        .map(|names| names.split(',').map(str::to_string).collect());
+    if let Some(names) = &only {
+        for name in names {
+            assert!(
+                Function::ALL.iter().any(|f| f.name() == name),
+                "unknown function {name}"
+            );
+        }
+    }
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     for f in Function::ALL {
+        if only
+            .as_ref()
+            .is_some_and(|names| !names.iter().any(|n| n == f.name()))
+        {
+            continue;
+        }
         let start = std::time::Instant::now();
         let mut xs = points(f, count);
         xs.extend(edge_cases(f));

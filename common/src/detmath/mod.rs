@@ -146,19 +146,20 @@ fn pick(table: &[f64; 8], j: u64) -> f64 {
     select(b2, high, low)
 }
 
-/// eˣ = 2^(k/8) · e^r as `(hi, lo, s1, s2)`: the value is (hi + lo) · s1 · s2, with
-/// hi + lo ∈ [0.95, 2.1) accurate to about 2⁻⁵⁹ and both scales powers of two (split so
-/// that neither over- or underflows on its own). For x in [-746, 710]; branch-free.
+/// k + 2²⁰ for the k of [`exp_core`], never negative, so that the shifts on it are
+/// logical ones (which AVX2 has).
+const EXP_K_BIAS: u64 = 1 << 20;
+
+/// eˣ = 2^(k/8) · (hi + lo) as `(hi, lo, k + EXP_K_BIAS)`, with hi + lo ∈ [0.95, 2.1)
+/// accurate to about 2⁻⁵⁹. For x in [-746, 710]; branch-free.
 #[inline(always)]
-fn exp_parts(x: f64) -> (f64, f64, f64, f64) {
+fn exp_core(x: f64) -> (f64, f64, u64) {
     let shifted = x * EXP_INV_STEP + ROUNDING;
     let k_float = shifted - ROUNDING;
-    // k + 2²⁰, never negative, so that the shifts below are logical ones (which AVX2 has).
-    const K_BIAS: u64 = 1 << 20;
     let k_biased = shifted
         .to_bits()
         .wrapping_sub(ROUNDING_BITS)
-        .wrapping_add(K_BIAS);
+        .wrapping_add(EXP_K_BIAS);
     // x − k·ln2/8 in two parts: the first product is exact, so is the difference.
     let r_hi = x - k_float * EXP_STEP_HI;
     let t = k_float * EXP_STEP_LO;
@@ -172,6 +173,14 @@ fn exp_parts(x: f64) -> (f64, f64, f64, f64) {
     let (t_hi, t_lo) = (pick(&EXP_TABLE_HI, j), pick(&EXP_TABLE_LO, j));
     let tail = t_hi * (p + r_lost) + t_lo;
     let (hi, lo) = fast_two_sum(t_hi, tail);
+    (hi, lo, k_biased)
+}
+
+/// eˣ as `(hi, lo, s1, s2)`: the value is (hi + lo) · s1 · s2, both scales powers of two
+/// (2^(k div 8) split so that neither over- or underflows on its own).
+#[inline(always)]
+fn exp_parts(x: f64) -> (f64, f64, f64, f64) {
+    let (hi, lo, k_biased) = exp_core(x);
     // k div 8 = m, biased by 2¹⁷; 2^m as 2^⌊m/2⌋ · 2^(m−⌊m/2⌋).
     let m_biased = k_biased >> 3;
     let half = m_biased >> 1;
@@ -179,8 +188,8 @@ fn exp_parts(x: f64) -> (f64, f64, f64, f64) {
     (
         hi,
         lo,
-        pow2_biased(half, K_BIAS >> 4),
-        pow2_biased(rest, K_BIAS >> 4),
+        pow2_biased(half, EXP_K_BIAS >> 4),
+        pow2_biased(rest, EXP_K_BIAS >> 4),
     )
 }
 
@@ -244,13 +253,23 @@ fn tanh_near(a: f64) -> f64 {
     a + a * (z * estrin8(z, &TANH_TAYLOR))
 }
 
+/// e^(−b) for b ∈ [0.25, 44] (or NaN) as a double-double, for `tanh`: there e^(−b) is far
+/// from over- and underflow, so one power of two scales it and nothing is clamped; the
+/// bits of `exp_negative_dd`, with a shorter chain.
+#[inline(always)]
+fn exp_negative_dd_for_tanh(b: f64) -> (f64, f64) {
+    let (hi, lo, k_biased) = exp_core(-b);
+    let scale = pow2_biased(k_biased >> 3, EXP_K_BIAS >> 3);
+    (hi * scale, lo * scale)
+}
+
 /// tanh a for a ≥ `TANH_SERIES_LIMIT` (or NaN): (1 − u)/(1 + u) with u = e^(−2a), both
 /// parts carried exactly.
 #[inline(always)]
 fn tanh_far(a: f64) -> f64 {
     // tanh(22) rounds to 1; clamping keeps e^(−2a) normal.
     let clamped = select(a > 22.0, 22.0, a);
-    let (u_hi, u_lo) = exp_negative_dd(2.0 * clamped);
+    let (u_hi, u_lo) = exp_negative_dd_for_tanh(2.0 * clamped);
     let (n_hi, n_err) = fast_two_sum(1.0, -u_hi);
     let (d_hi, d_err) = fast_two_sum(1.0, u_hi);
     divide_dd(n_hi, n_err - u_lo, d_hi, d_err + u_lo)

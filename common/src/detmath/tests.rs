@@ -258,3 +258,17 @@ fn the_small_angle_sincos_gives_the_general_bits_below_a_quarter_pi() {
         );
     }
 }
+
+/// tanh's shorter e^(−b) is `exp_negative_dd` to the bit over the range tanh gives it.
+#[test]
+fn the_exp_of_tanh_gives_the_general_bits_where_tanh_uses_it() {
+    for b in points(0.25, 44.0, 200_001).chain([0.25, 44.0]) {
+        let (hi, lo) = exp_negative_dd_for_tanh(b);
+        let (hi_ref, lo_ref) = exp_negative_dd(b);
+        assert_eq!(
+            (hi.to_bits(), lo.to_bits()),
+            (hi_ref.to_bits(), lo_ref.to_bits()),
+            "at {b:e}"
+        );
+    }
+}
