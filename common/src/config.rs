@@ -272,6 +272,12 @@ pub struct RunConfig {
     pub es: EsConfig,
     /// Transfer function of the initial structure's output neurons (the paper's: linear).
     pub output_activation: Activation,
+    /// The run's first structure. Absent: EANT's minimal one (every input wired to each
+    /// output). H: a fully connected network with one layer of H tanh neurons, every
+    /// neuron with a bias (H = 0: every input and a bias wired to each output). With
+    /// `generations = 1` the run is CMA-ES on that fixed topology, the baseline EANT's
+    /// structure search has to beat at equal evaluations.
+    pub initial_hidden: Option<usize>,
     /// The pole tasks' switches (ignored by the servo task).
     pub pole: PoleSettings,
 }
@@ -296,10 +302,15 @@ impl Default for RunConfig {
             cmaes: CmaesConfig::default(),
             es: EsConfig::default(),
             output_activation: Activation::Linear,
+            initial_hidden: None,
             pole: PoleSettings::default(),
         }
     }
 }
+
+/// The most hidden neurons `initial_hidden` takes: far beyond any useful controller, and a
+/// bound on what a mistyped value can allocate.
+pub const MAX_INITIAL_HIDDEN: usize = 4096;
 
 fn out_of_range(key: &'static str, value: impl ToString, allowed: &'static str) -> ConfigError {
     ConfigError::OutOfRange {
@@ -477,6 +488,11 @@ impl RunConfig {
             });
         }
         check_at_least("generations", self.generations.into(), 1, "[1, ∞)")?;
+        if let Some(hidden) = self.initial_hidden
+            && hidden > MAX_INITIAL_HIDDEN
+        {
+            return Err(out_of_range("initial_hidden", hidden, "[0, 4096]"));
+        }
         if let Some(target) = self.target_error
             && !(target.is_finite() && target >= 0.0)
         {
@@ -682,6 +698,23 @@ mod tests {
         );
         let none_on = refused("[mutation]\nadd_subnetwork = false\nadd_forward_jumper = false\n");
         assert!(none_on.contains("mutation"), "{none_on}");
+        let hidden = refused("initial_hidden = 5000\n");
+        assert!(
+            hidden.contains("initial_hidden") && hidden.contains("4096"),
+            "{hidden}"
+        );
+        let negative = refused("initial_hidden = -1\n");
+        assert!(negative.contains("initial_hidden"), "{negative}");
+    }
+
+    #[test]
+    fn an_initial_hidden_layer_is_kept_through_the_written_settings() {
+        let fixed = RunConfig::from_toml("initial_hidden = 8\ngenerations = 1\n").unwrap();
+        assert_eq!(fixed.initial_hidden, Some(8));
+        assert_eq!(RunConfig::from_toml(&fixed.to_toml()).unwrap(), fixed);
+        let default = RunConfig::default();
+        assert!(!default.to_toml().contains("initial_hidden"));
+        assert_eq!(RunConfig::from_toml(&default.to_toml()).unwrap(), default);
     }
 
     #[test]

@@ -58,13 +58,84 @@ impl RunTask {
         }
     }
 
-    /// The run's first structure: the minimal one, with the configured output neurons.
+    /// The run's first structure: the minimal one, or the one-hidden-layer network of
+    /// `initial_hidden`, with the configured output neurons.
     pub fn initial_genome(&self, config: &RunConfig) -> Result<Genome> {
         let task = self.task();
-        Ok(Genome::minimal_with(
-            task.inputs(),
-            task.outputs(),
-            config.output_activation,
-        )?)
+        let (inputs, outputs) = (task.inputs(), task.outputs());
+        Ok(match config.initial_hidden {
+            None => Genome::minimal_with(inputs, outputs, config.output_activation)?,
+            Some(hidden) => {
+                Genome::one_hidden_layer_with(inputs, hidden, outputs, config.output_activation)?
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eant_common::driver::{MemoryReporter, run_in_process};
+    use eant_common::genome::{Activation, Gene};
+
+    fn initial(toml: &str) -> Genome {
+        let config = RunConfig::from_toml(toml).unwrap();
+        RunTask::for_config(&config)
+            .unwrap()
+            .initial_genome(&config)
+            .unwrap()
+    }
+
+    #[test]
+    fn the_first_structure_is_minimal_or_the_configured_hidden_layer() {
+        let minimal = initial("seed = 1\n");
+        assert_eq!((minimal.neuron_count(), minimal.weight_count()), (3, 30));
+        let mlp = initial("initial_hidden = 8\n");
+        assert_eq!((mlp.inputs(), mlp.outputs()), (10, 3));
+        assert_eq!(
+            (mlp.neuron_count(), mlp.weight_count()),
+            (11, 8 * 11 + 3 * 9)
+        );
+        let linear = initial("initial_hidden = 0\n");
+        assert_eq!((linear.neuron_count(), linear.weight_count()), (3, 33));
+        // A pole task's preset output (tanh) carries over to the network's output.
+        let pole = initial("task = \"dpv\"\ninitial_hidden = 2\n");
+        assert_eq!((pole.inputs(), pole.weight_count()), (6, 2 * 7 + 3));
+        assert!(matches!(
+            pole.genes()[0],
+            Gene::Neuron {
+                activation: Activation::Tanh,
+                ..
+            }
+        ));
+    }
+
+    /// One generation from a fixed hidden layer is CMA-ES on that topology: the champion
+    /// keeps its structure, with tuned weights.
+    #[test]
+    fn one_generation_from_a_hidden_layer_optimises_that_fixed_topology() {
+        let config = RunConfig::from_toml(
+            "task = \"dpv\"\ninitial_hidden = 2\ngenerations = 1\n[cmaes]\nmax_fevals = 300\n",
+        )
+        .unwrap();
+        let task = RunTask::for_config(&config).unwrap();
+        let start = task.initial_genome(&config).unwrap();
+        let summary = run_in_process(
+            task.task(),
+            config,
+            start.clone(),
+            2,
+            &mut MemoryReporter::default(),
+        )
+        .unwrap();
+        let champion = &summary.champion.genome;
+        assert_eq!(summary.generations, 1);
+        assert_eq!(champion.neuron_count(), start.neuron_count());
+        assert_eq!(champion.weight_count(), start.weight_count());
+        assert_ne!(
+            champion.weights(),
+            start.weights(),
+            "the weights were tuned"
+        );
     }
 }

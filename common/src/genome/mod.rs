@@ -164,13 +164,42 @@ impl Genome {
         hidden: usize,
         outputs: usize,
     ) -> Result<Self, GenomeError> {
+        Self::one_hidden_layer_with(inputs, hidden, outputs, Activation::Linear)
+    }
+
+    /// [`one_hidden_layer`](Self::one_hidden_layer) with `output_activation` on the
+    /// outputs. With no hidden neuron it is the single layer: every input and a bias
+    /// wired to each output.
+    pub fn one_hidden_layer_with(
+        inputs: usize,
+        hidden: usize,
+        outputs: usize,
+        output_activation: Activation,
+    ) -> Result<Self, GenomeError> {
+        if hidden == 0 {
+            let mut genes = Vec::with_capacity(outputs * (inputs + 2));
+            for o in 0..outputs {
+                genes.push(Gene::Neuron {
+                    id: o as NeuronId,
+                    inputs: inputs as u32 + 1,
+                    activation: output_activation,
+                    weight: 0.0,
+                });
+                genes.extend((0..inputs).map(|i| Gene::Input {
+                    index: i as u32,
+                    weight: 0.0,
+                }));
+                genes.push(Gene::Bias { weight: 0.0 });
+            }
+            return Genome::new(inputs, outputs, genes);
+        }
         let hidden_id = |h: usize| (outputs + h) as NeuronId;
         let mut genes = Vec::new();
         for o in 0..outputs {
             genes.push(Gene::Neuron {
                 id: o as NeuronId,
                 inputs: hidden as u32 + 1,
-                activation: Activation::Linear,
+                activation: output_activation,
                 weight: 0.0,
             });
             for h in 0..hidden {
@@ -322,6 +351,17 @@ mod tests {
         assert_eq!(g.weight_count(), 8 * 11 + 3 * 9);
         assert_eq!(g.neuron_count(), 11);
         assert_eq!(g.layout().roots().len(), 3);
+        let linear = Genome::one_hidden_layer(10, 0, 3).unwrap();
+        assert_eq!((linear.weight_count(), linear.neuron_count()), (3 * 11, 3));
+        let tanh_out = Genome::one_hidden_layer_with(6, 4, 1, Activation::Tanh).unwrap();
+        assert_eq!(tanh_out.weight_count(), 4 * 7 + 5);
+        assert!(matches!(
+            tanh_out.genes()[0],
+            Gene::Neuron {
+                activation: Activation::Tanh,
+                ..
+            }
+        ));
     }
 
     #[test]
