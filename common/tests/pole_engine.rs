@@ -31,20 +31,8 @@ fn runs(task: &dyn Task, job: &ExploitJob) -> Vec<RunResult> {
     (0..3).map(|run| job.run_one(task, run).unwrap()).collect()
 }
 
-/// y_t = tanh(w · inputs + v · y_{t−1}): the smallest network with memory.
 fn self_loop(inputs: usize) -> Genome {
-    let mut genes = vec![Gene::Neuron {
-        id: 0,
-        inputs: inputs as u32 + 1,
-        activation: Activation::Tanh,
-        weight: 0.0,
-    }];
-    genes.push(Gene::Recurrent {
-        source: 0,
-        weight: 0.0,
-    });
-    genes.extend((0..inputs as u32).map(|index| Gene::Input { index, weight: 0.0 }));
-    Genome::new(inputs, 1, genes).unwrap()
+    Genome::self_loop(inputs).unwrap()
 }
 
 #[test]
@@ -243,9 +231,10 @@ fn a_pole_run_finds_the_same_solution_at_the_same_count_on_one_thread_or_two() {
     assert!(task.assess_genome(&a.genome).unwrap().solved);
 }
 
-/// A pole task whose evaluator hides the side-by-side `errors` and success test, so a
-/// search takes the trait's one-by-one default and the task's scalar success test.
-struct OneByOne(PoleTask);
+/// A pole task evaluated one way: `None` hides the side-by-side `errors` and success test,
+/// so a search takes the trait's one-by-one default and the task's scalar success test;
+/// `Some(kernel)` runs the lanes on that kernel.
+struct Evaluated(PoleTask, Option<Kernel>);
 
 struct OneByOneEvaluator<'t> {
     inner: Box<dyn Evaluator + 't>,
@@ -270,7 +259,7 @@ impl Evaluator for OneByOneEvaluator<'_> {
     }
 }
 
-impl Task for OneByOne {
+impl Task for Evaluated {
     fn name(&self) -> &str {
         self.0.name()
     }
@@ -284,11 +273,14 @@ impl Task for OneByOne {
         self.0.fingerprint()
     }
     fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
-        Ok(Box::new(OneByOneEvaluator {
-            inner: self.0.evaluator(genome)?,
-            task: &self.0,
-            net: CompiledNetwork::new(genome),
-        }))
+        match self.1 {
+            Some(kernel) => self.0.evaluator_on(genome, kernel),
+            None => Ok(Box::new(OneByOneEvaluator {
+                inner: self.0.evaluator(genome)?,
+                task: &self.0,
+                net: CompiledNetwork::new(genome),
+            })),
+        }
     }
 }
 
@@ -315,11 +307,11 @@ fn side_by_side_searches_give_the_one_by_one_results_on_every_kernel() {
         (PoleKind::Dpnv, &dpnv_config, self_loop(3), 8),
     ];
     for (kind, config, genome, seed) in cases {
-        let reference = OneByOne(PoleTask::new(kind, PoleSettings::default()));
+        let reference = Evaluated(PoleTask::new(kind, PoleSettings::default()), None);
         let job = job(config, genome.clone(), seed);
         let expected = runs(&reference, &job);
         for kernel in Kernel::supported() {
-            let task = OnKernel(PoleTask::new(kind, PoleSettings::default()), kernel);
+            let task = Evaluated(PoleTask::new(kind, PoleSettings::default()), Some(kernel));
             assert_eq!(runs(&task, &job), expected, "{kind:?} on {kernel}");
         }
         if kind == PoleKind::Dpv {
@@ -333,27 +325,6 @@ fn side_by_side_searches_give_the_one_by_one_results_on_every_kernel() {
                 "a DPNV test generalises"
             );
         }
-    }
-}
-
-/// A pole task whose evaluators run their lanes on one kernel.
-struct OnKernel(PoleTask, Kernel);
-
-impl Task for OnKernel {
-    fn name(&self) -> &str {
-        self.0.name()
-    }
-    fn inputs(&self) -> usize {
-        self.0.inputs()
-    }
-    fn outputs(&self) -> usize {
-        self.0.outputs()
-    }
-    fn fingerprint(&self) -> String {
-        self.0.fingerprint()
-    }
-    fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
-        self.0.evaluator_on(genome, self.1)
     }
 }
 

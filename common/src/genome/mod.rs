@@ -116,6 +116,24 @@ pub struct Genome {
     layout: Layout,
 }
 
+/// One input gene per input, in order, all weights 0.
+fn input_genes(inputs: usize) -> impl Iterator<Item = Gene> {
+    (0..inputs as u32).map(|index| Gene::Input { index, weight: 0.0 })
+}
+
+/// Neuron `id` fed by every input and a bias, all weights 0.
+fn fed_by_every_input(id: NeuronId, inputs: usize, activation: Activation) -> Vec<Gene> {
+    let mut genes = vec![Gene::Neuron {
+        id,
+        inputs: inputs as u32 + 1,
+        activation,
+        weight: 0.0,
+    }];
+    genes.extend(input_genes(inputs));
+    genes.push(Gene::Bias { weight: 0.0 });
+    genes
+}
+
 impl Genome {
     /// Validates `genes` against every rule of the encoding.
     pub fn new(inputs: usize, outputs: usize, genes: Vec<Gene>) -> Result<Self, GenomeError> {
@@ -148,12 +166,28 @@ impl Genome {
                 activation,
                 weight: 0.0,
             });
-            genes.extend((0..inputs).map(|i| Gene::Input {
-                index: i as u32,
-                weight: 0.0,
-            }));
+            genes.extend(input_genes(inputs));
         }
         Genome::new(inputs, outputs, genes)
+    }
+
+    /// y_t = tanh(w · x_t + v · y_{t−1}): one tanh output fed by every input and by its
+    /// own previous value, all weights 0; the smallest network with memory.
+    pub fn self_loop(inputs: usize) -> Result<Self, GenomeError> {
+        let mut genes = vec![
+            Gene::Neuron {
+                id: 0,
+                inputs: inputs as u32 + 1,
+                activation: Activation::Tanh,
+                weight: 0.0,
+            },
+            Gene::Recurrent {
+                source: 0,
+                weight: 0.0,
+            },
+        ];
+        genes.extend(input_genes(inputs));
+        Genome::new(inputs, 1, genes)
     }
 
     /// A fully connected network with one hidden layer of `hidden` tanh neurons, each with
@@ -177,20 +211,9 @@ impl Genome {
         output_activation: Activation,
     ) -> Result<Self, GenomeError> {
         if hidden == 0 {
-            let mut genes = Vec::with_capacity(outputs * (inputs + 2));
-            for o in 0..outputs {
-                genes.push(Gene::Neuron {
-                    id: o as NeuronId,
-                    inputs: inputs as u32 + 1,
-                    activation: output_activation,
-                    weight: 0.0,
-                });
-                genes.extend((0..inputs).map(|i| Gene::Input {
-                    index: i as u32,
-                    weight: 0.0,
-                }));
-                genes.push(Gene::Bias { weight: 0.0 });
-            }
+            let genes = (0..outputs)
+                .flat_map(|o| fed_by_every_input(o as NeuronId, inputs, output_activation))
+                .collect();
             return Genome::new(inputs, outputs, genes);
         }
         let hidden_id = |h: usize| (outputs + h) as NeuronId;
@@ -204,17 +227,7 @@ impl Genome {
             });
             for h in 0..hidden {
                 if o == 0 {
-                    genes.push(Gene::Neuron {
-                        id: hidden_id(h),
-                        inputs: inputs as u32 + 1,
-                        activation: Activation::Tanh,
-                        weight: 0.0,
-                    });
-                    genes.extend((0..inputs).map(|i| Gene::Input {
-                        index: i as u32,
-                        weight: 0.0,
-                    }));
-                    genes.push(Gene::Bias { weight: 0.0 });
+                    genes.extend(fed_by_every_input(hidden_id(h), inputs, Activation::Tanh));
                 } else {
                     genes.push(Gene::Forward {
                         source: hidden_id(h),

@@ -315,23 +315,11 @@ impl SideBySide {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::genome::{Activation, Gene, Genome};
+    use crate::genome::{Activation, Genome};
     use crate::pole::{CompiledController, PoleKind, PoleSettings, PoleTask, run_episode};
 
-    /// y_t = tanh(w · inputs + v · y_{t−1}), with the bias gene when asked.
     fn self_loop(inputs: usize) -> Genome {
-        let mut genes = vec![Gene::Neuron {
-            id: 0,
-            inputs: inputs as u32 + 1,
-            activation: Activation::Tanh,
-            weight: 0.0,
-        }];
-        genes.push(Gene::Recurrent {
-            source: 0,
-            weight: 0.0,
-        });
-        genes.extend((0..inputs as u32).map(|index| Gene::Input { index, weight: 0.0 }));
-        Genome::new(inputs, 1, genes).expect("valid")
+        Genome::self_loop(inputs).expect("valid")
     }
 
     /// Weight vectors around `centre`: some balance for long, most fail within steps.
