@@ -64,6 +64,19 @@ fn the_robust_preset_is_the_beyond_one_fitted_to_the_training_poses_with_a_margi
     assert_eq!(robust, expected);
 }
 
+#[test]
+fn the_fixed_preset_is_cmaes_alone_on_a_hidden_layer_fitted_to_the_training_poses() {
+    let fixed = preset("fixed.toml");
+    assert_eq!(fixed.initial_hidden, Some(8));
+    assert_eq!((fixed.generations, fixed.runs_per_individual), (1, 1));
+    assert_eq!(fixed.fitness_set, eant_common::servo::PoseSet::Train);
+    assert_eq!(
+        (fixed.cmaes.sigma0, fixed.cmaes.max_fevals),
+        (0.03, 1_000_000)
+    );
+    assert_eq!(fixed.strategy, Strategy::Cmaes);
+}
+
 /// The champions in `experiments/results` still score what `scores.json` (and
 /// EXPERIMENTS.md) says, on both pose sets: a change to the simulator or the network
 /// that moves a published number fails here.
