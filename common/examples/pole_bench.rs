@@ -50,7 +50,7 @@ fn main() {
         .map(|k| w.iter().map(|v| v * (1.0 + 0.002 * k as f64)).collect())
         .collect();
     let network = CompiledNetwork::new(&genome);
-    let mut lanes = SideBySide::new(&network, PoleKind::Dpv.observe(), false);
+    let mut lanes = SideBySide::new(&network, PoleKind::Dpv.observe(), false).expect("six inputs");
     let batch = Batch {
         physics: task.physics(),
         max_steps: steps,

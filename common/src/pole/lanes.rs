@@ -156,13 +156,25 @@ pub struct Batch<'p> {
 }
 
 impl SideBySide {
-    /// Buffers for `network` reading `observe` (and the bias input when asked).
-    pub fn new(network: &CompiledNetwork, observe: Observe, bias_input: bool) -> Self {
+    /// Buffers for `network` reading `observe` (and the bias input when asked); refused
+    /// when the network has another number of inputs.
+    pub fn new(
+        network: &CompiledNetwork,
+        observe: Observe,
+        bias_input: bool,
+    ) -> Result<Self, NetworkError> {
+        let inputs = observe.width() + usize::from(bias_input);
+        if network.inputs() != inputs {
+            return Err(NetworkError::InputLength {
+                expected: network.inputs(),
+                found: inputs,
+            });
+        }
         let mut ws = LaneWorkspace::new(network);
         if bias_input {
             *ws.input_mut(observe.width()) = [BIAS_INPUT; LANES];
         }
-        SideBySide {
+        Ok(SideBySide {
             observe,
             ws,
             state: [[0.0; LANES]; 6],
@@ -170,7 +182,7 @@ impl SideBySide {
             active: [false; LANES],
             job_of: [0; LANES],
             windows: vec![[0.0; JIGGLE_WINDOW]; LANES],
-        }
+        })
     }
 
     /// Runs jobs `0..count`, job `k`'s controller weights and start given by `job(k)`.
@@ -417,7 +429,8 @@ mod tests {
                 "{kind:?}: one falls early"
             );
             for kernel in Kernel::supported() {
-                let mut lanes = SideBySide::new(&network, kind.observe(), settings.bias_input);
+                let mut lanes = SideBySide::new(&network, kind.observe(), settings.bias_input)
+                    .expect("the shape fits");
                 let batch = Batch {
                     physics: task.physics(),
                     max_steps,
@@ -458,7 +471,7 @@ mod tests {
         weights[9] = good.clone();
         weights[11] = good.clone();
         for kernel in Kernel::supported() {
-            let mut lanes = SideBySide::new(&network, Observe::Dpv, false);
+            let mut lanes = SideBySide::new(&network, Observe::Dpv, false).expect("fits");
             let batch = Batch {
                 physics: task.physics(),
                 max_steps,
@@ -485,5 +498,7 @@ mod tests {
             assert_eq!(got.len(), 4, "on {kernel}");
             assert_eq!(got[3].balanced, max_steps);
         }
+        assert!(SideBySide::new(&network, Observe::Dpnv, false).is_err());
+        assert!(SideBySide::new(&network, Observe::Dpv, true).is_err());
     }
 }

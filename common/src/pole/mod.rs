@@ -410,7 +410,7 @@ impl PoleTask {
     ) -> Result<Box<dyn Evaluator + 't>, TaskError> {
         self.check_shape(genome)?;
         let net = CompiledNetwork::new(genome);
-        let side_by_side = SideBySide::new(&net, self.kind.observe(), self.settings.bias_input);
+        let side_by_side = SideBySide::new(&net, self.kind.observe(), self.settings.bias_input)?;
         Ok(Box::new(PoleEvaluator {
             task: self,
             net,
