@@ -229,6 +229,35 @@ pub fn success_test(
     controller: &mut dyn Controller,
     starts: &[State],
 ) -> SuccessTest {
+    let one_by_one = |controller: &mut dyn Controller, inputs: &mut [f64]| {
+        let episodes = starts.iter().map(|start| {
+            run_episode(
+                physics,
+                observe,
+                inputs,
+                controller,
+                start,
+                GRUAU_STEPS,
+                false,
+            )
+        });
+        Ok::<_, std::convert::Infallible>(episodes.collect())
+    };
+    match success_test_with(physics, observe, inputs, controller, one_by_one) {
+        Ok(test) => test,
+        Err(never) => match never {},
+    }
+}
+
+/// The long test, then, if it passes, the generalisation episodes that `generalization`
+/// runs (one by one or side by side), scored against the pass and win thresholds.
+pub(super) fn success_test_with<E>(
+    physics: &Physics,
+    observe: Observe,
+    inputs: &mut [f64],
+    controller: &mut dyn Controller,
+    generalization: impl FnOnce(&mut dyn Controller, &mut [f64]) -> Result<Vec<Episode>, E>,
+) -> Result<SuccessTest, E> {
     let long = run_episode(
         physics,
         observe,
@@ -239,31 +268,19 @@ pub fn success_test(
         false,
     );
     if long.balanced < LONG_STEPS {
-        return SuccessTest {
+        return Ok(SuccessTest {
             long_test_steps: long.balanced,
             generalization: None,
             passed: false,
-        };
+        });
     }
-    let score = starts
+    let score = generalization(controller, inputs)?
         .iter()
-        .filter(|start| {
-            run_episode(
-                physics,
-                observe,
-                inputs,
-                controller,
-                start,
-                GRUAU_STEPS,
-                false,
-            )
-            .balanced
-                >= GENERALIZATION_PASS
-        })
+        .filter(|e| e.balanced >= GENERALIZATION_PASS)
         .count() as u32;
-    SuccessTest {
+    Ok(SuccessTest {
         long_test_steps: long.balanced,
         generalization: Some(score),
         passed: score >= GENERALIZATION_WIN,
-    }
+    })
 }

@@ -217,7 +217,7 @@ impl SideBySide {
                 // runs faster as the one-by-one loop, from exactly where it stands.
                 let k = self.job_of[lane];
                 let episode = self.finish_alone(network, batch, lane, job(k).0)?;
-                self.ended(batch, k, episode, &mut episodes, &mut limit);
+                Self::ended(batch, k, episode, &mut episodes, &mut limit);
                 self.active[lane] = false;
                 continue;
             }
@@ -242,7 +242,7 @@ impl SideBySide {
                     0.0
                 };
                 let k = self.job_of[lane];
-                self.ended(
+                Self::ended(
                     batch,
                     k,
                     Episode { balanced, jiggle },
@@ -264,7 +264,6 @@ impl SideBySide {
 
     /// Records job `k`'s episode; a solver, when solvers end the batch, lowers `limit`.
     fn ended(
-        &self,
         batch: &Batch<'_>,
         k: usize,
         episode: Episode,

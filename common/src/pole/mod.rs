@@ -359,23 +359,9 @@ impl Evaluator for PoleEvaluator<'_> {
         if self.task.kind != PoleKind::Dpnv {
             return Ok(None);
         }
-        let mut controller = self.controller(params)?;
-        let long = run_episode(
-            &self.task.physics,
-            self.task.kind.observe(),
-            &mut self.task.inputs_buffer(),
-            &mut controller,
-            &STANDARD_START,
-            LONG_STEPS,
-            false,
-        );
-        if long.balanced < LONG_STEPS {
-            return Ok(Some(SuccessTest {
-                long_test_steps: long.balanced,
-                generalization: None,
-                passed: false,
-            }));
-        }
+        check_finite(params)?;
+        // Borrowed field by field, so the lanes can be borrowed beside the controller.
+        let mut controller = CompiledController::new(&self.net, params)?;
         // The 625 generalisation starts side by side, one weight vector in every lane.
         let batch = Batch {
             physics: &self.task.physics,
@@ -384,19 +370,18 @@ impl Evaluator for PoleEvaluator<'_> {
             stop_at_first_solver: false,
             kernel: self.kernel,
         };
-        let starts = &self.task.starts;
-        let episodes = self
-            .side_by_side
-            .run(&self.net, &batch, starts.len(), |k| (params, &starts[k]))?;
-        let score = episodes
-            .iter()
-            .filter(|e| e.balanced >= GENERALIZATION_PASS)
-            .count() as u32;
-        Ok(Some(SuccessTest {
-            long_test_steps: long.balanced,
-            generalization: Some(score),
-            passed: score >= GENERALIZATION_WIN,
-        }))
+        let (net, side_by_side, starts) = (&self.net, &mut self.side_by_side, &self.task.starts);
+        let side_by_side = |_: &mut dyn Controller, _: &mut [f64]| {
+            side_by_side.run(net, &batch, starts.len(), |k| (params, &starts[k]))
+        };
+        let test = episode::success_test_with(
+            &self.task.physics,
+            self.task.kind.observe(),
+            &mut self.task.inputs_buffer(),
+            &mut controller,
+            side_by_side,
+        )?;
+        Ok(Some(test))
     }
 }
 
