@@ -31,6 +31,12 @@ fn main() {
         "../../experiments/results/beyond-robust-s1-g9.json"
     ))
     .expect("a committed champion");
+    // A fitted 10-8-3 too: its hidden inputs spread over both of tanh's branches, where
+    // random small weights keep most of them in the series range.
+    let fitted = Genome::from_json(include_str!(
+        "../../experiments/results/fixed/h8-seed2-1m.json"
+    ))
+    .expect("a committed baseline");
     for (name, genome, random_weights) in [
         ("minimal 10-3", Genome::minimal(10, 3).expect("valid"), true),
         (
@@ -38,6 +44,7 @@ fn main() {
             Genome::one_hidden_layer(10, 8, 3).expect("valid"),
             true,
         ),
+        ("10-8-3 tanh, fitted (fixed/h8-seed2-1m)", fitted, false),
         ("beyond-robust-s1-g9 (40 neurons)", champion, false),
     ] {
         let w: Vec<f64> = if random_weights {

@@ -177,9 +177,12 @@ fn powi_multiplies_in_binary_order() {
     assert_eq!(powi(3.0, 0), 1.0);
     assert_eq!(powi(3.0, 5), 243.0);
     assert_eq!(powi(0.5, 1074), f64::from_bits(1));
-    for (x, n) in [(0.999, 1000), (1.000_1, 77), (-1.5, 9)] {
-        assert_eq!(powi(x, n), x.powi(n as i32), "{x}^{n}");
-    }
+    assert_eq!(powi(-1.5, 9), -38.443_359_375);
+    // The bits of binary powering, which compiler-rt's `__powidf2` gives at run time too;
+    // they are literals because LLVM folds `f64::powi` of constants in its own way (a
+    // release build gives ...373 here), which is why `powi` exists.
+    assert_eq!(powi(0.999, 1000), 0.367_695_424_770_966_95);
+    assert_eq!(powi(1.000_1, 77), 1.007_729_333_285_522_6);
 }
 
 /// Every function on every kernel this CPU runs gives the scalar bits, special values
