@@ -1,4 +1,4 @@
-//! The canonical pole-balancing benchmarks of `../shared/pole/pole_spec.md`: the single
+//! The canonical pole-balancing benchmarks (the project's pole specification): the single
 //! pole (a smoke test), double pole with velocities (DPV) and without (DPNV), behind the
 //! same [`Task`] trait as the servo task. Episodes are stateful: the network is reset
 //! before each one and keeps its recurrent state across its steps.

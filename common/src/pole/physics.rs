@@ -1,4 +1,4 @@
-//! The cart-pole dynamics of `../shared/pole/pole_spec.md` sections 2–6: Wieland's
+//! The cart-pole dynamics of the pole specification, sections 2–6: Wieland's
 //! equations in the spec's operation order, classical RK4 in the Numerical-Recipes
 //! arrangement, two RK4 steps per control step, f64 throughout. The order of every
 //! operation is the spec's so that the fixtures reproduce bit for bit.

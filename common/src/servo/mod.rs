@@ -1,4 +1,4 @@
-//! The visual-servoing task of the paper, as `../shared/servo/vs_spec.md` specifies it:
+//! The visual-servoing task of the paper, as the project's servo specification fixes it:
 //! an eye-in-hand camera makes one move towards a four-marker object from each start pose;
 //! e(N) sums the squared marker deviations after the move, plus badness.
 
