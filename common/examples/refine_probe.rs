@@ -68,6 +68,7 @@ fn main() {
                         ..CmaesConfig::default()
                     },
                     es: EsConfig::default(),
+                    trace: false,
                 },
                 run_seed: 1,
             };

@@ -278,6 +278,10 @@ pub struct RunConfig {
     /// `generations = 1` the run is CMA-ES on that fixed topology, the baseline EANT's
     /// structure search has to beat at equal evaluations.
     pub initial_hidden: Option<usize>,
+    /// Every optimisation run records its best so far at 1, 2, 3 and 5 × 10ᵏ
+    /// evaluations (its weights too), and the run writes them to `trace.jsonl` with
+    /// their errors on both pose sets: one run then gives its result at every budget.
+    pub trace_runs: bool,
     /// The pole tasks' switches (ignored by the servo task).
     pub pole: PoleSettings,
 }
@@ -303,6 +307,7 @@ impl Default for RunConfig {
             es: EsConfig::default(),
             output_activation: Activation::Linear,
             initial_hidden: None,
+            trace_runs: false,
             pole: PoleSettings::default(),
         }
     }

@@ -87,6 +87,7 @@ mod tests {
             lambda,
             solved,
             tests: TestCounts::default(),
+            trace: Vec::new(),
         }
     }
 

@@ -78,3 +78,80 @@ fn a_short_servo_run_beats_no_move_and_the_image_jacobian() {
         champion.error
     );
 }
+
+/// A traced run's point at budget B is, to the bit, what the same run returns with
+/// `max_fevals` = B; tracing changes nothing else; and the in-process driver hands the
+/// curves to the reporter with the structure they fit.
+#[test]
+fn one_traced_run_gives_the_result_of_every_smaller_budget() {
+    use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult, trace_checkpoints};
+    // 30 weights: far enough from the optimum that every budget below gains.
+    let task = QuadraticTask {
+        inputs: 10,
+        outputs: 3,
+    };
+    let genome = Genome::minimal(10, 3).unwrap();
+    let config = |max_fevals: u64, trace: bool| RunConfig {
+        seed: 3,
+        generations: 1,
+        runs_per_individual: 2,
+        trace_runs: trace,
+        cmaes: CmaesConfig {
+            max_fevals,
+            // No tolerance stop, so that the run reaches its budget.
+            tol_fun: 1e-300,
+            tol_x: 1e-300,
+            ..CmaesConfig::default()
+        },
+        ..RunConfig::default()
+    };
+    let job = |max_fevals: u64, trace: bool| ExploitJob {
+        generation: 0,
+        individual: 0,
+        parent: None,
+        genome: genome.clone(),
+        settings: ExploitSettings::from_config(&config(max_fevals, trace)),
+        run_seed: 3,
+    };
+    let traced = job(6_000, true).run_all(&task, 2).unwrap();
+    let plain = job(6_000, false).run_all(&task, 2).unwrap();
+    let without_trace = |r: &RunResult| RunResult {
+        trace: Vec::new(),
+        ..r.clone()
+    };
+    assert_eq!(traced.iter().map(without_trace).collect::<Vec<_>>(), plain);
+    for result in &traced {
+        result.check_trace(genome.weight_count()).unwrap();
+        let budgets: Vec<u64> = trace_checkpoints().take_while(|&b| b < 6_000).collect();
+        assert_eq!(budgets, [1_000, 2_000, 3_000, 5_000]);
+        assert_eq!(result.trace.len(), budgets.len() + 1, "{:?}", result.trace);
+        let last = result.trace.last().unwrap();
+        assert_eq!((last.fevals, last.error), (result.fevals, result.error));
+        for (point, budget) in result.trace.iter().zip(budgets) {
+            let alone = &job(budget, false).run_all(&task, 1).unwrap()[result.run as usize];
+            assert_eq!(point.fevals, alone.fevals, "budget {budget}");
+            assert_eq!(
+                point.error.to_bits(),
+                alone.error.to_bits(),
+                "budget {budget}"
+            );
+            assert_eq!(point.weights, alone.weights, "budget {budget}");
+        }
+        // The errors fall: the quadratic has no plateau at these budgets.
+        assert!(result.trace.windows(2).all(|w| w[1].error < w[0].error));
+    }
+
+    let mut reporter = MemoryReporter::default();
+    run_in_process(&task, config(6_000, true), genome.clone(), 2, &mut reporter).unwrap();
+    let traces = &reporter.generations[0].traces;
+    assert_eq!(traces.len(), 2);
+    for (trace, result) in traces.iter().zip(&traced) {
+        assert_eq!((trace.individual, trace.run), (0, result.run));
+        assert_eq!(trace.genome, genome);
+        assert_eq!(trace.points, result.trace);
+    }
+    let mut untraced = MemoryReporter::default();
+    run_in_process(&task, config(6_000, false), genome, 2, &mut untraced).unwrap();
+    assert!(untraced.generations[0].traces.is_empty());
+    assert_eq!(untraced.champions, reporter.champions);
+}

@@ -139,6 +139,7 @@ async fn simulated_worker(address: String, index: usize, task: Arc<dyn Task>) ->
                         lambda: job.lambda(),
                         solved: None,
                         tests: Default::default(),
+                        trace: Vec::new(),
                     })
                 })
                 .collect();

@@ -312,6 +312,22 @@ impl Hub {
             result
                 .check_accounting(job, rule)
                 .map_err(|reason| format!("run {i}: {reason}"))?;
+            result
+                .check_trace(weights)
+                .map_err(|reason| format!("run {i}: {reason}"))?;
+            if !result.trace.is_empty() && !job.settings.trace {
+                return Err(format!("run {i} sends a trace the job did not ask for"));
+            }
+            // The last point is the result, checked above.
+            for (k, point) in result.trace.iter().enumerate().rev().skip(1) {
+                let truth = evaluator.error(&point.weights).map_err(|e| e.to_string())?;
+                if (point.error - truth).abs() > 1e-9 * truth.abs().max(1e-300) {
+                    return Err(format!(
+                        "run {i}, trace point {k} claims error {}; the master computes {truth}",
+                        point.error
+                    ));
+                }
+            }
             match &result.solved {
                 Some(solved) => check_solved(evaluator.as_mut(), &result.weights, truth, solved)
                     .map_err(|reason| {
@@ -326,10 +342,14 @@ impl Hub {
                 }
                 None => {}
             }
-            verified.push(RunResult {
+            let mut kept = RunResult {
                 error: truth,
                 ..result
-            });
+            };
+            if let Some(last) = kept.trace.last_mut() {
+                last.error = truth;
+            }
+            verified.push(kept);
         }
         Ok(verified)
     }
@@ -435,7 +455,6 @@ mod tests {
             "do not fit",
         );
         refused(&|r| r.tests.long = 3, "success tests");
-        // A solution kept quiet would be lost.
         // A solution kept quiet (with the accounting of a run that finished its
         // iteration) would be lost.
         refused(
@@ -446,6 +465,80 @@ mod tests {
             },
             "does not claim",
         );
+    }
+
+    #[test]
+    fn verification_checks_every_point_of_a_trace() {
+        use eant_common::config::{CmaesConfig, RunConfig};
+        use eant_common::exploit::{ExploitJob, ExploitSettings};
+        use eant_common::task::QuadraticTask;
+        use eant_proto::convert::result_to_wire;
+
+        let task: Arc<dyn Task> = Arc::new(QuadraticTask {
+            inputs: 10,
+            outputs: 3,
+        });
+        let hub = Hub::new(
+            "trace".into(),
+            Arc::clone(&task),
+            v1::TaskSpec::default(),
+            HubSettings::for_lease(Duration::from_secs(10)),
+        );
+        let config = RunConfig {
+            runs_per_individual: 1,
+            trace_runs: true,
+            cmaes: CmaesConfig {
+                max_fevals: 2_500,
+                ..CmaesConfig::default()
+            },
+            ..RunConfig::default()
+        };
+        let job = ExploitJob {
+            generation: 0,
+            individual: 0,
+            parent: None,
+            genome: Genome::minimal(10, 3).unwrap(),
+            settings: ExploitSettings::from_config(&config),
+            run_seed: 5,
+        };
+        let honest = vec![job.run_one(task.as_ref(), 0).unwrap()];
+        assert_eq!(
+            honest[0].trace.len(),
+            3,
+            "budgets 1,000 and 2,000, then the end"
+        );
+        let wire = |results: &[RunResult]| results.iter().map(result_to_wire).collect::<Vec<_>>();
+        assert_eq!(hub.verify(&job, &wire(&honest)).unwrap(), honest);
+        let refused = |job: &ExploitJob, edit: &dyn Fn(&mut RunResult), says: &str| {
+            let mut results = honest.clone();
+            edit(&mut results[0]);
+            let err = hub.verify(job, &wire(&results)).unwrap_err();
+            assert!(err.contains(says), "{err}");
+        };
+        refused(
+            &job,
+            &|r| r.trace[0].error *= 1.0 + 1e-6,
+            "trace point 0 claims error",
+        );
+        refused(
+            &job,
+            &|r| r.trace[1].weights.truncate(29),
+            "30 finite weights",
+        );
+        refused(&job, &|r| r.trace.swap(0, 1), "does not follow");
+        refused(
+            &job,
+            &|r| drop(r.trace.pop()),
+            "does not end at the run's result",
+        );
+        let untraced = ExploitJob {
+            settings: ExploitSettings {
+                trace: false,
+                ..job.settings.clone()
+            },
+            ..job.clone()
+        };
+        refused(&untraced, &|_| {}, "did not ask for");
     }
 
     #[test]

@@ -247,6 +247,10 @@ enum Command {
         /// A logarithmic error axis.
         #[arg(long)]
         log: bool,
+        /// The horizontal axis: exploration generations, or evaluations spent (log axis;
+        /// a traced one-optimisation run is drawn from its trace.jsonl).
+        #[arg(long = "x", value_enum, default_value = "generations")]
+        x_axis: plot::XAxis,
     },
     /// The results table (Markdown) from run directories: each champion's error on both
     /// pose sets, its size, the evaluations and the wall time so far.
@@ -379,7 +383,12 @@ fn run(cli: Cli) -> Result<()> {
                 .transpose()?;
             status::status(&master, token, tls.as_ref(), json)?;
         }
-        Command::Plot { runs, out, log } => plot::plot(&runs, &out, log)?,
+        Command::Plot {
+            runs,
+            out,
+            log,
+            x_axis,
+        } => plot::plot(&runs, &out, log, x_axis)?,
         Command::Table { runs, generations } => table::table(&runs, &generations)?,
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
         Command::Eval {

@@ -1,64 +1,121 @@
 //! `eant-master plot`: the paper's Figure 3 from run directories. The error e (the
 //! negative fitness) of each generation's best individual against the exploration
-//! generation, one curve per run, with the no-movement and Image Jacobian errors as
-//! horizontal reference lines. Every curve is on the paper's 937 poses: a run fitted to
-//! the 2000 training poses is drawn with its champions' held-out errors, which are on the
-//! 937. SVG through plotters, with text left to the viewer's fonts,
-//! so no font library is needed.
+//! generation, or against the evaluations spent (`--x evaluations`, a log axis), one
+//! curve per run, with the no-movement and Image Jacobian errors as horizontal reference
+//! lines. Every curve is on the paper's 937 poses: a run fitted to the 2000 training poses
+//! is drawn with its champions' held-out errors, which are on the 937. SVG through
+//! plotters, with text left to the viewer's fonts, so no font library is needed.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use eant_common::config::Strategy;
 use eant_common::servo::{PoseSet, ServoTask, baseline};
 use plotters::prelude::*;
 
 use crate::rundir::RunLog;
 
-/// One run's curve: (generation, best error) in generation order.
+/// One run's curve: (x, best error) in x order, x the generation or the evaluations.
 #[derive(Clone, Debug)]
 pub struct Curve {
     pub label: String,
-    pub points: Vec<(u32, f64)>,
+    pub points: Vec<(f64, f64)>,
 }
 
-fn strategy_label(strategy: Strategy) -> &'static str {
-    match strategy {
-        Strategy::Cmaes => "CMA-ES EANT",
-        Strategy::Es => "EANT (ES)",
+/// What the horizontal axis counts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum XAxis {
+    /// The exploration generation (the paper's Figure 3).
+    Generations,
+    /// The evaluations spent so far, on a log axis: runs of any method at equal cost.
+    Evaluations,
+}
+
+fn method_label(run: &RunLog) -> String {
+    let config = &run.config;
+    match (config.initial_hidden, config.generations, config.strategy) {
+        (Some(0), 1, _) => "CMA-ES, fixed linear 10-3".into(),
+        (Some(h), 1, _) => format!("CMA-ES, fixed 10-{h}-3"),
+        (_, _, Strategy::Cmaes) => "CMA-ES EANT".into(),
+        (_, _, Strategy::Es) => "EANT (ES)".into(),
     }
 }
 
-/// A run directory's curve, labelled by its strategy and the directory's name.
-pub fn read_run(dir: &Path) -> Result<Curve> {
+/// A run directory's curve, labelled by its method and the directory's name. Against
+/// evaluations, a traced run of one optimisation (one generation of one run, whose
+/// evaluations are the run's) is drawn from its `trace.jsonl`, every budget a point.
+pub fn read_run(dir: &Path, x_axis: XAxis) -> Result<Curve> {
     let run = RunLog::read(dir)?;
     let fitted = match run.config.fitness_set {
         PoseSet::Test => "",
         PoseSet::Train => ", fitted on 2000 poses",
     };
-    let mut points = Vec::new();
-    for (n, value) in &run.lines {
-        let generation = value["generation"]
-            .as_u64()
-            .and_then(|g| u32::try_from(g).ok());
-        let (column, _) = run.error_keys(value);
-        let error = value[column].as_f64().filter(|e| e.is_finite() && *e > 0.0);
-        match (generation, error) {
-            (Some(g), Some(e)) => points.push((g, e)),
-            _ => bail!(
-                "{}: needs a generation and a positive, finite {column}",
-                run.at(*n)
-            ),
-        }
-    }
+    let one_optimisation = run.config.generations == 1 && run.config.runs_per_individual == 1;
+    let trace = dir.join(crate::reporter::TRACE_FILE);
+    let points = if x_axis == XAxis::Evaluations && one_optimisation && trace.exists() {
+        trace_points(&trace, run.config.fitness_set)?
+    } else {
+        generation_points(&run, x_axis)?
+    };
     if points.is_empty() {
         bail!("{} has no finished generation", run.log_path.display());
     }
     let name = &run.name;
     Ok(Curve {
-        label: format!("{} ({name}{fitted})", strategy_label(run.config.strategy)),
+        label: format!("{} ({name}{fitted})", method_label(&run)),
         points,
     })
+}
+
+fn generation_points(run: &RunLog, x_axis: XAxis) -> Result<Vec<(f64, f64)>> {
+    let x_key = match x_axis {
+        XAxis::Generations => "generation",
+        XAxis::Evaluations => "fevals",
+    };
+    let mut points = Vec::new();
+    for (n, value) in &run.lines {
+        let x = value[x_key].as_u64();
+        let (column, _) = run.error_keys(value);
+        let error = value[column].as_f64().filter(|e| e.is_finite() && *e > 0.0);
+        match (x, error) {
+            (Some(x), Some(e)) => points.push((x as f64, e)),
+            _ => bail!(
+                "{}: needs a {x_key} and a positive, finite {column}",
+                run.at(*n)
+            ),
+        }
+    }
+    Ok(points)
+}
+
+/// A trace's points on the 937 test poses: held out for a run fitted to the 2000.
+fn trace_points(path: &Path, fitness_set: PoseSet) -> Result<Vec<(f64, f64)>> {
+    let column = match fitness_set {
+        PoseSet::Test => "error",
+        PoseSet::Train => "heldout_error",
+    };
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut points = Vec::new();
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let value: serde_json::Value = serde_json::from_str(line)
+            .with_context(|| format!("{} line {}", path.display(), n + 1))?;
+        let fevals = value["fevals"].as_u64().filter(|&f| f > 0);
+        let error = value[column].as_f64().filter(|e| e.is_finite() && *e > 0.0);
+        match (fevals, error) {
+            (Some(f), Some(e)) => points.push((f as f64, e)),
+            _ => bail!(
+                "{} line {}: needs fevals and a positive, finite {column}",
+                path.display(),
+                n + 1
+            ),
+        }
+    }
+    Ok(points)
 }
 
 /// The reference controllers' errors on the fitness poses: (label, e).
@@ -90,17 +147,22 @@ pub fn render(
     references: &[(String, f64)],
     out: &Path,
     log_scale: bool,
+    x_axis: XAxis,
 ) -> Result<()> {
     if curves.is_empty() {
         bail!("nothing to plot");
     }
     let axis = |e: f64| if log_scale { e.log10() } else { e };
-    let last_generation = curves
-        .iter()
-        .flat_map(|c| c.points.iter().map(|p| p.0))
-        .max()
-        .unwrap_or(0)
-        .max(1);
+    let xs = || curves.iter().flat_map(|c| c.points.iter().map(|p| p.0));
+    let (x_of, x_min, x_max): (fn(f64) -> f64, f64, f64) = match x_axis {
+        XAxis::Generations => (|g| g, 0.0, xs().fold(1.0, f64::max)),
+        XAxis::Evaluations => {
+            let (lo, hi) = xs().fold((f64::INFINITY, 0.0f64), |(lo, hi), x| {
+                (lo.min(x), hi.max(x))
+            });
+            (f64::log10, (lo * 0.8).log10(), (hi * 1.25).log10())
+        }
+    };
     let values = curves
         .iter()
         .flat_map(|c| c.points.iter().map(|p| p.1))
@@ -120,30 +182,41 @@ pub fn render(
     root.fill(&WHITE).map_err(|e| failed(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "EANT vs CMA-ES EANT (after Siebel & Kassahun, Figure 3)",
+            match x_axis {
+                XAxis::Generations => "EANT vs CMA-ES EANT (after Siebel & Kassahun, Figure 3)",
+                XAxis::Evaluations => "Error on the 937 test poses against evaluations spent",
+            },
             ("sans-serif", 22),
         )
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d(0f64..f64::from(last_generation), y_min..y_max)
+        .build_cartesian_2d(x_min..x_max, y_min..y_max)
         .map_err(|e| failed(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("exploration generation")
-        .y_desc(if log_scale {
-            "error e = -fitness (log scale)"
-        } else {
-            "error e = -fitness"
-        })
-        .x_labels(last_generation as usize + 1)
-        .x_label_formatter(&|g| format!("{g:.0}"))
-        .y_label_formatter(&|v| {
-            let e = if log_scale { 10f64.powf(*v) } else { *v };
-            format!("{e:.0}")
-        })
-        .draw()
-        .map_err(|e| failed(&e))?;
+    let y_label = |v: &f64| {
+        let e = if log_scale { 10f64.powf(*v) } else { *v };
+        format!("{e:.0}")
+    };
+    let generation_label = |g: &f64| format!("{g:.0}");
+    let evaluation_label = |v: &f64| evaluations_label(10f64.powf(*v));
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(if log_scale {
+        "error e = -fitness (log scale)"
+    } else {
+        "error e = -fitness"
+    })
+    .y_label_formatter(&y_label);
+    match x_axis {
+        XAxis::Generations => mesh
+            .x_desc("exploration generation")
+            .x_labels(x_max as usize + 1)
+            .x_label_formatter(&generation_label),
+        XAxis::Evaluations => mesh
+            .x_desc("evaluations (log scale)")
+            .x_labels(12)
+            .x_label_formatter(&evaluation_label),
+    };
+    mesh.draw().map_err(|e| failed(&e))?;
     for (i, (label, e)) in references.iter().enumerate() {
         let color = if i == 0 {
             RGBColor(120, 120, 120)
@@ -153,7 +226,7 @@ pub fn render(
         let style = ShapeStyle::from(color).stroke_width(1);
         chart
             .draw_series(LineSeries::new(
-                [(0.0, axis(*e)), (f64::from(last_generation), axis(*e))],
+                [(x_min, axis(*e)), (x_max, axis(*e))],
                 style,
             ))
             .map_err(|e| failed(&e))?
@@ -164,7 +237,7 @@ pub fn render(
         let style = ShapeStyle::from(PALETTE[i % PALETTE.len()]).stroke_width(2);
         chart
             .draw_series(LineSeries::new(
-                curve.points.iter().map(|&(g, e)| (f64::from(g), axis(e))),
+                curve.points.iter().map(|&(x, e)| (x_of(x), axis(e))),
                 style,
             ))
             .map_err(|e| failed(&e))?
@@ -182,13 +255,26 @@ pub fn render(
     Ok(())
 }
 
-/// `eant-master plot DIR… --out FIG.svg [--log]`.
-pub fn plot(dirs: &[PathBuf], out: &Path, log_scale: bool) -> Result<()> {
+/// "30 k", "1.5 M": an evaluation count for an axis label.
+fn evaluations_label(n: f64) -> String {
+    let (value, unit) = if n >= 1e6 {
+        (n / 1e6, " M")
+    } else if n >= 1e3 {
+        (n / 1e3, " k")
+    } else {
+        (n, "")
+    };
+    let digits = if value < 10.0 { 1 } else { 0 };
+    format!("{value:.digits$}{unit}")
+}
+
+/// `eant-master plot DIR… --out FIG.svg [--log] [--x generations|evaluations]`.
+pub fn plot(dirs: &[PathBuf], out: &Path, log_scale: bool, x_axis: XAxis) -> Result<()> {
     let curves = dirs
         .iter()
-        .map(|d| read_run(d))
+        .map(|d| read_run(d, x_axis))
         .collect::<Result<Vec<_>>>()?;
-    render(&curves, &reference_lines(), out, log_scale)?;
+    render(&curves, &reference_lines(), out, log_scale, x_axis)?;
     println!("{}: {} curves", out.display(), curves.len());
     Ok(())
 }

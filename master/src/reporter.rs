@@ -87,6 +87,11 @@ impl FileReporter {
         }
         let generations = std::fs::File::create(&log)
             .with_context(|| format!("cannot create {}", log.display()))?;
+        let trace = dir.join(TRACE_FILE);
+        if trace.exists() {
+            std::fs::remove_file(&trace)
+                .with_context(|| format!("cannot remove {}", trace.display()))?;
+        }
         Ok(FileReporter::new(
             dir,
             generations,
@@ -113,6 +118,7 @@ impl FileReporter {
             write_atomically(&path, &champion.genome.to_json())
                 .with_context(|| format!("cannot rewrite {}", path.display()))?;
         }
+        keep_traces_before(&dir.join(TRACE_FILE), saved.snapshot.generation)?;
         let generations = std::fs::OpenOptions::new()
             .append(true)
             .open(&log)
@@ -186,11 +192,81 @@ impl FileReporter {
         text
     }
 
+    /// Appends the generation's traced runs to `trace.jsonl`: a line per point, with
+    /// the run's objective and, for the servo task, the point's e on both pose sets.
+    fn write_traces(&self, report: &GenerationReport) -> Result<(), ReportError> {
+        if report.traces.is_empty() {
+            return Ok(());
+        }
+        let path = self.dir.join(TRACE_FILE);
+        let mut text = String::new();
+        for trace in &report.traces {
+            for point in &trace.points {
+                let genome = trace
+                    .genome
+                    .with_weights(&point.weights)
+                    .map_err(|e| report_error(&path, e))?;
+                let mut line = serde_json::json!({
+                    "generation": report.generation,
+                    "individual": trace.individual,
+                    "run": trace.run,
+                    "fevals": point.fevals,
+                    "objective": point.error,
+                });
+                if let Scoring::Servo { fitted, heldout } = &self.scoring {
+                    let score = |task: &ServoTask| {
+                        task.evaluate_genome(&genome)
+                            .map(|eval| eval.error)
+                            .map_err(|e| report_error(&path, e))
+                    };
+                    line["error"] = serde_json::json!(score(fitted)?);
+                    line["heldout_error"] = serde_json::json!(score(heldout)?);
+                }
+                line["weights"] = serde_json::json!(point.weights);
+                text.push_str(&format!("{line}\n"));
+            }
+        }
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(|e| report_error(&path, e))?;
+        file.write_all(text.as_bytes())
+            .and_then(|()| file.flush())
+            .map_err(|e| report_error(&path, e))
+    }
+
     pub(crate) fn clear_progress(&self) {
         if self.progress {
             eprint!("\r\x1b[2K");
         }
     }
+}
+
+/// The traced runs' best so far (`trace_runs`), a line per point.
+pub const TRACE_FILE: &str = "trace.jsonl";
+
+/// Drops the lines of generation `next` and later from a resumed run's trace: a crash may
+/// have written them past its checkpoint, and the resumed run writes them again.
+fn keep_traces_before(path: &Path, next: u32) -> Result<()> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    let mut kept = String::new();
+    for (n, line) in text.lines().enumerate() {
+        let generation = serde_json::from_str::<serde_json::Value>(line)
+            .ok()
+            .and_then(|v| v["generation"].as_u64())
+            .with_context(|| format!("{}:{}: not a trace line", path.display(), n + 1))?;
+        if generation < u64::from(next) {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    checkpoint::write_durably(path, kept.as_bytes())
+        .with_context(|| format!("cannot rewrite {}", path.display()))
 }
 
 /// Writes `contents` to `path` through a temporary file and a rename, so that a reader
@@ -273,6 +349,7 @@ impl Reporter for FileReporter {
                 );
             }
         }
+        self.write_traces(report)?;
         line["wall_seconds"] = serde_json::json!((wall_seconds * 1000.0).round() / 1000.0);
         let path = self.dir.join("generations.jsonl");
         writeln!(self.generations, "{line}")
@@ -324,5 +401,34 @@ impl Reporter for FileReporter {
             "checkpoint written"
         );
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_resumed_trace_keeps_the_generations_before_its_checkpoint() {
+        let dir = std::env::temp_dir().join(format!("eant-trace-resume-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(TRACE_FILE);
+        // No trace yet: nothing to do.
+        keep_traces_before(&path, 1).unwrap();
+        assert!(!path.exists());
+        let line = |g: u32| format!("{{\"generation\":{g},\"fevals\":1000}}\n");
+        std::fs::write(&path, [0, 0, 1, 2].map(line).concat()).unwrap();
+        keep_traces_before(&path, 2).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            [0, 0, 1].map(line).concat()
+        );
+        std::fs::write(&path, "{\"generation\":0}\nnot json\n").unwrap();
+        let err = format!("{:#}", keep_traces_before(&path, 1).unwrap_err());
+        assert!(
+            err.contains("trace.jsonl:2") && err.contains("not a trace line"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -298,8 +298,15 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     // The run's own Figure 3; a failure to draw it loses no result, so it only warns.
     let figure = out.join("fitness.svg");
-    let drawn = crate::plot::read_run(out).and_then(|curve| {
-        crate::plot::render(&[curve], &crate::plot::reference_lines(), &figure, false)
+    let generations = crate::plot::XAxis::Generations;
+    let drawn = crate::plot::read_run(out, generations).and_then(|curve| {
+        crate::plot::render(
+            &[curve],
+            &crate::plot::reference_lines(),
+            &figure,
+            false,
+            generations,
+        )
     });
     if let Err(err) = &drawn {
         tracing::warn!(run_id, error = %format!("{err:#}"), "fitness.svg not drawn");

@@ -325,6 +325,7 @@ mod tests {
             lambda: 1,
             solved: None,
             tests: Default::default(),
+            trace: Vec::new(),
         }]
     }
 

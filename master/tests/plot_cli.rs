@@ -226,3 +226,88 @@ fn bad_run_directories_are_named() {
     assert!(!said.status.success() && err.contains("drawing"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// Against evaluations (log axis), an EANT run is drawn at each generation's evaluations
+/// and a traced fixed-topology run from its trace, every budget a point on the 937, with
+/// equal ratios of evaluations equally far apart.
+#[test]
+fn the_evaluations_axis_puts_eant_and_a_traced_fixed_network_at_equal_cost() {
+    let eant = run_dir("eant-evals", "cmaes", &[]);
+    std::fs::write(
+        eant.join("generations.jsonl"),
+        "{\"generation\":0,\"fevals\":10000,\"best_error\":300.0}\n\
+         {\"generation\":1,\"fevals\":100000,\"best_error\":200.0}\n\
+         {\"generation\":2,\"fevals\":1000000,\"best_error\":150.0}\n",
+    )
+    .unwrap();
+    let fixed = run_dir("fixed-evals", "cmaes", &[]);
+    std::fs::write(
+        fixed.join("config.toml"),
+        "initial_hidden = 8\ngenerations = 1\nruns_per_individual = 1\nfitness_set = \"train\"\n",
+    )
+    .unwrap();
+    std::fs::write(
+        fixed.join("generations.jsonl"),
+        "{\"generation\":0,\"fevals\":1000000,\"best_error\":110.0,\"champion_heldout_error\":52.0}\n",
+    )
+    .unwrap();
+    // The fitted error (on the 2000) is the larger; the held-out one is drawn.
+    std::fs::write(
+        fixed.join("trace.jsonl"),
+        "{\"generation\":0,\"fevals\":1000,\"error\":900.0,\"heldout_error\":400.0}\n\
+         {\"generation\":0,\"fevals\":100000,\"error\":300.0,\"heldout_error\":100.0}\n\
+         {\"generation\":0,\"fevals\":1000000,\"error\":110.0,\"heldout_error\":52.0}\n",
+    )
+    .unwrap();
+    let out = std::env::temp_dir().join(format!("eant-plot-evals-{}.svg", std::process::id()));
+    let said = master(&[
+        "plot",
+        eant.to_str().unwrap(),
+        fixed.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--x",
+        "evaluations",
+        "--log",
+    ]);
+    assert!(
+        said.status.success(),
+        "{}",
+        String::from_utf8_lossy(&said.stderr)
+    );
+    let (texts, lines) = read_svg(&out);
+    for name in [
+        "CMA-ES EANT (eant-plot-",
+        "CMA-ES, fixed 10-8-3 (eant-plot-",
+    ] {
+        assert!(
+            texts.iter().any(|t| t.starts_with(name)),
+            "{name} in {texts:?}"
+        );
+    }
+    assert!(
+        texts.iter().any(|t| t == "evaluations (log scale)"),
+        "{texts:?}"
+    );
+    assert!(texts.iter().any(|t| t == "1.0 M"), "{texts:?}");
+    let curve = |colour: &str| -> Vec<(f64, f64)> {
+        lines
+            .iter()
+            .find(|(c, p)| c == colour && p.len() == 3)
+            .unwrap_or_else(|| panic!("{colour}: {lines:?}"))
+            .1
+            .clone()
+    };
+    let (eant, fixed) = (curve("#0072B2"), curve("#D55E00"));
+    // Decades are equally wide: 10 k → 100 k → 1 M, and 1 k → 100 k is two of them.
+    let decade = eant[1].0 - eant[0].0;
+    assert!((eant[2].0 - eant[1].0 - decade).abs() <= 1.0, "{eant:?}");
+    assert!(
+        (fixed[1].0 - fixed[0].0 - 2.0 * decade).abs() <= 1.0,
+        "{fixed:?}"
+    );
+    // Both end at 1 M evaluations; the fixed network's 52 is drawn lower (SVG y grows
+    // downwards) than EANT's 150.
+    assert!((fixed[2].0 - eant[2].0).abs() <= 1.0);
+    assert!(fixed[2].1 > eant[2].1, "{fixed:?} {eant:?}");
+}

@@ -76,7 +76,15 @@ fn run_config(name: &str, toml: &str, threads: &str, extra: &[&str]) -> PathBuf 
     let run_id = &with_message("run started")[0]["run_id"];
     assert!(run_id.is_string(), "{log}");
     let generations = with_message("generation finished");
-    assert_eq!(generations.len(), 3, "one log event per generation:\n{log}");
+    let expected: usize = toml
+        .lines()
+        .find_map(|line| line.strip_prefix("generations = "))
+        .map_or(3, |n| n.parse().unwrap());
+    assert_eq!(
+        generations.len(),
+        expected,
+        "one log event per generation:\n{log}"
+    );
     for (n, event) in generations.iter().enumerate() {
         assert_eq!(&event["run_id"], run_id);
         assert_eq!(event["generation"], n);
@@ -310,5 +318,64 @@ fn bad_settings_are_refused_naming_the_key() {
         String::from_utf8(zero.stderr)
             .unwrap()
             .contains("generations")
+    );
+}
+
+/// A traced fixed-topology run writes its best so far at each budget to `trace.jsonl`,
+/// the same on the cluster as in process; its last point is the champion, and every
+/// point's errors are its weights' e on both pose sets.
+#[test]
+fn a_traced_run_writes_its_best_so_far_at_every_budget() {
+    let traced = "generations = 1\ninitial_hidden = 2\nfitness_set = \"train\"\n\
+                  runs_per_individual = 1\ntrace_runs = true\n[cmaes]\nmax_fevals = 2100\n";
+    let cluster = run_config("traced-cluster", traced, "2", &[]);
+    let in_process = run_config("traced-in-process", traced, "1", &["--in-process"]);
+    let read = |dir: &Path| std::fs::read_to_string(dir.join("trace.jsonl")).unwrap();
+    assert_eq!(read(&cluster), read(&in_process));
+    let points: Vec<serde_json::Value> = read(&cluster)
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    let fevals: Vec<u64> = points
+        .iter()
+        .map(|p| p["fevals"].as_u64().unwrap())
+        .collect();
+    let last = generations_without_time(&cluster).pop().unwrap();
+    // Budgets 1,000 and 2,000 (whole iterations after the start), then the run's end.
+    assert_eq!(fevals.len(), 3, "{points:?}");
+    assert!(fevals[0] <= 1_001 && fevals[1] <= 2_001 && fevals[1] > 1_001);
+    assert_eq!(fevals[2], last["fevals"].as_u64().unwrap());
+    let end = &points[2];
+    assert_eq!(end["error"], last["champion_error"]);
+    assert_eq!(end["heldout_error"], last["champion_heldout_error"]);
+    for p in &points {
+        assert_eq!(
+            (p["generation"].as_u64(), p["run"].as_u64()),
+            (Some(0), Some(0))
+        );
+        assert_eq!(p["weights"].as_array().unwrap().len(), 3 * 3 + 2 * 11);
+        // No margin: the objective is e itself (fast and normative path, to 1e-12).
+        let (objective, e) = (
+            p["objective"].as_f64().unwrap(),
+            p["error"].as_f64().unwrap(),
+        );
+        assert!((objective - e).abs() <= 1e-12 * e, "{p}");
+    }
+    let errors: Vec<f64> = points
+        .iter()
+        .map(|p| p["error"].as_f64().unwrap())
+        .collect();
+    assert!(errors[1] < errors[0], "{errors:?}");
+    // Without the key, no trace.
+    let plain = run_config(
+        "untraced",
+        &traced.replace("trace_runs = true\n", ""),
+        "1",
+        &["--in-process"],
+    );
+    assert!(!plain.join("trace.jsonl").exists());
+    assert_eq!(
+        generations_without_time(&plain),
+        generations_without_time(&cluster)
     );
 }

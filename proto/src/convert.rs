@@ -3,7 +3,9 @@
 //! and a genome's size is checked before anything else is done with it.
 
 use eant_common::config::{CmaesConfig, EsConfig, RunConfig, Strategy};
-use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult, Solved, TestCounts};
+use eant_common::exploit::{
+    ExploitJob, ExploitSettings, RunResult, Solved, TestCounts, TracePoint,
+};
 use eant_common::genome::{Activation, Gene, Genome, GenomeError};
 use eant_common::optim::Termination;
 use eant_common::task::SuccessTest;
@@ -160,6 +162,7 @@ pub fn settings_to_wire(s: &ExploitSettings) -> v1::ExploitSettings {
             generations: s.es.generations,
             sigma_floor: s.es.sigma_floor,
         }),
+        trace: s.trace,
     }
 }
 
@@ -201,6 +204,7 @@ pub fn settings_from_wire(s: &v1::ExploitSettings) -> Result<ExploitSettings, Wi
             generations: es.generations,
             sigma_floor: es.sigma_floor,
         },
+        trace: s.trace,
     };
     let as_config = RunConfig {
         strategy: settings.strategy,
@@ -253,6 +257,15 @@ pub fn result_to_wire(r: &RunResult) -> v1::RunResult {
         }),
         long_tests: r.tests.long,
         generalization_tests: r.tests.generalization,
+        trace: r
+            .trace
+            .iter()
+            .map(|p| v1::TracePoint {
+                fevals: p.fevals,
+                error: p.error,
+                weights: p.weights.clone(),
+            })
+            .collect(),
     }
 }
 
@@ -317,6 +330,15 @@ pub fn result_from_wire(r: &v1::RunResult) -> Result<RunResult, WireError> {
             long: r.long_tests,
             generalization: r.generalization_tests,
         },
+        trace: r
+            .trace
+            .iter()
+            .map(|p| TracePoint {
+                fevals: p.fevals,
+                error: p.error,
+                weights: p.weights.clone(),
+            })
+            .collect(),
     })
 }
 
@@ -404,6 +426,7 @@ mod tests {
         tuned.parent = Some(4);
         tuned.settings.cmaes.child_sigma0 = Some(0.01);
         tuned.settings.cmaes.fevals_per_weight = 300;
+        tuned.settings.trace = true;
         let wire = job_to_wire(6, 0, &tuned);
         assert_eq!(job_from_wire(&wire, MAX_GENES).unwrap(), (6, 0, tuned));
         for (termination, _) in TERMINATIONS {
@@ -429,6 +452,18 @@ mod tests {
                     long: 9,
                     generalization: 2,
                 },
+                trace: vec![
+                    TracePoint {
+                        fevals: 1,
+                        error: 300.5,
+                        weights: vec![0.0, -1.0, 2.0],
+                    },
+                    TracePoint {
+                        fevals: 10_000,
+                        error: 191.3,
+                        weights: vec![0.25, -1.5, f64::MIN_POSITIVE],
+                    },
+                ],
             };
             assert_eq!(result_from_wire(&result_to_wire(&result)).unwrap(), result);
         }
@@ -452,6 +487,7 @@ mod tests {
             }),
             long_tests: 0,
             generalization_tests: 0,
+            trace: Vec::new(),
         };
         assert!(result_from_wire(&solved).is_ok());
         let said = |r: v1::RunResult| result_from_wire(&r).unwrap_err().to_string();

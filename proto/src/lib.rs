@@ -13,8 +13,9 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 /// `child_sigma0` and `fevals_per_weight`, and `Job` its `parent_id`, which a version-1
 /// worker would ignore and so silently optimise with other settings. 4: fitness maths
 /// from `detmath` everywhere (a version-3 worker computes tanh, sin and cos with libm,
-/// whose last bits differ).
-pub const PROTOCOL_VERSION: u32 = 4;
+/// whose last bits differ). 5: `ExploitSettings.trace` and `RunResult.trace`, which a
+/// version-4 worker would ignore, so that a traced run's curve would be lost.
+pub const PROTOCOL_VERSION: u32 = 5;
 
 #[allow(clippy::all, missing_docs)]
 pub mod v1 {

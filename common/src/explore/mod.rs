@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 
 use crate::config::{ConfigError, RunConfig};
 use crate::count::{SolutionCounts, first_solution};
-use crate::exploit::{ExploitJob, ExploitSettings, RunResult, TestCounts};
+use crate::exploit::{ExploitJob, ExploitSettings, RunResult, TestCounts, TracePoint};
 use crate::genome::{Genome, GenomeError, MutationError};
 use crate::seed::{Purpose, stream};
 use crate::select::{Individual, Limits, Offspring, select};
@@ -109,6 +109,20 @@ pub struct GenerationReport {
     /// A run of this generation solved the task (tasks with a success rule only).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub solved: bool,
+    /// The traced runs' curves (`trace_runs`), in (job id, run) order; reporters write
+    /// them on their own, so they are not part of the report's line.
+    #[serde(skip)]
+    pub traces: Vec<RunTrace>,
+}
+
+/// One traced run: its structure, and its best so far at each checkpoint (the weights of
+/// every point fit `genome`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunTrace {
+    pub individual: u64,
+    pub run: u32,
+    pub genome: Genome,
+    pub points: Vec<TracePoint>,
 }
 
 #[derive(Clone, Debug)]
@@ -342,6 +356,8 @@ impl Exploration {
                     r.run, r.error
                 )));
             }
+            r.check_trace(weights)
+                .map_err(|reason| bad(format!("run {}: {reason}", r.run)))?;
         }
         job.results = Some(results);
         Ok(())
@@ -392,6 +408,7 @@ impl Exploration {
             });
         }
         let mut offspring = Vec::new();
+        let mut traces = Vec::new();
         let mut generation_fevals = 0;
         let mut tests = TestCounts::default();
         // Every run in (job id, run) order, the engine's order for counting.
@@ -408,6 +425,14 @@ impl Exploration {
             for r in job.results.as_ref().expect("checked above") {
                 generation_fevals += r.fevals;
                 tests.add(&r.tests);
+                if !r.trace.is_empty() {
+                    traces.push(RunTrace {
+                        individual: child,
+                        run: r.run,
+                        genome: job.genome.clone(),
+                        points: r.trace.clone(),
+                    });
+                }
                 let genome =
                     job.genome
                         .with_weights(&r.weights)
@@ -489,6 +514,7 @@ impl Exploration {
             fevals: self.fevals,
             tests,
             solved,
+            traces,
         })
     }
 }
