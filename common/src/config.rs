@@ -251,6 +251,10 @@ pub struct RunConfig {
     pub generations: u32,
     /// Stop early once the best error is at or below this; absent: never.
     pub target_error: Option<f64>,
+    /// Stop after the generation that brings the run's evaluations to this many or more
+    /// (the champion of a budget B is then the last generation's at or below B); absent:
+    /// `generations` alone.
+    pub max_total_fevals: Option<u64>,
     /// The most individuals kept by selection (the paper: up to 20).
     pub max_population: usize,
     /// Probability that each neuron of a parent undergoes a structural mutation (the
@@ -295,6 +299,7 @@ impl Default for RunConfig {
             fitness_margin: 0.0,
             generations: 10,
             target_error: None,
+            max_total_fevals: None,
             max_population: 20,
             structural_mutation_rate: 0.5,
             new_neuron_input_fraction: 0.5,
@@ -497,6 +502,9 @@ impl RunConfig {
             && hidden > MAX_INITIAL_HIDDEN
         {
             return Err(out_of_range("initial_hidden", hidden, "[0, 4096]"));
+        }
+        if self.max_total_fevals == Some(0) {
+            return Err(out_of_range("max_total_fevals", 0, "[1, ∞)"));
         }
         if let Some(target) = self.target_error
             && !(target.is_finite() && target >= 0.0)
@@ -708,6 +716,8 @@ mod tests {
             hidden.contains("initial_hidden") && hidden.contains("4096"),
             "{hidden}"
         );
+        let no_budget = refused("max_total_fevals = 0\n");
+        assert!(no_budget.contains("max_total_fevals"), "{no_budget}");
         let negative = refused("initial_hidden = -1\n");
         assert!(negative.contains("initial_hidden"), "{negative}");
     }

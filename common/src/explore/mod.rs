@@ -177,6 +177,9 @@ impl Exploration {
         check_snapshot(&config, &initial, &snapshot).map_err(ExploreError::BadSnapshot)?;
         let finished = snapshot.generation >= config.generations
             || snapshot.solution.is_some()
+            || config
+                .max_total_fevals
+                .is_some_and(|max| snapshot.fevals >= max)
             || snapshot
                 .population
                 .first()
@@ -500,6 +503,10 @@ impl Exploration {
         };
         self.finished = self.generation >= self.config.generations
             || solved
+            || self
+                .config
+                .max_total_fevals
+                .is_some_and(|max| self.fevals >= max)
             || self.config.target_error.is_some_and(|t| best.error <= t);
         Ok(GenerationReport {
             generation,
@@ -874,5 +881,39 @@ mod tests {
             exploration.jobs_for_generation(),
             Err(ExploreError::Finished)
         ));
+    }
+
+    #[test]
+    fn a_spent_evaluation_budget_stops_the_run_after_its_generation() {
+        let (task, mut exploration) = start(RunConfig {
+            generations: 50,
+            max_total_fevals: Some(1),
+            ..config()
+        });
+        let jobs = exploration.jobs_for_generation().unwrap();
+        exploration
+            .accept(jobs[0].individual, jobs[0].run_all(&task, 1).unwrap())
+            .unwrap();
+        let report = exploration.finish_generation().unwrap();
+        assert!(report.fevals > 1);
+        assert!(exploration.is_finished());
+        // A resumed run knows it too, and one with budget left goes on.
+        let snapshot = exploration.snapshot().unwrap();
+        let initial = exploration.initial.clone();
+        let resumed = Exploration::resume(
+            exploration.config.clone(),
+            initial.clone(),
+            snapshot.clone(),
+        );
+        assert!(resumed.unwrap().is_finished());
+        let more = RunConfig {
+            max_total_fevals: Some(snapshot.fevals + 1),
+            ..exploration.config.clone()
+        };
+        assert!(
+            !Exploration::resume(more, initial, snapshot)
+                .unwrap()
+                .is_finished()
+        );
     }
 }
