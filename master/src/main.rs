@@ -261,6 +261,10 @@ enum Command {
         /// Generations to list (repeatable); default: each run's last.
         #[arg(long = "at")]
         generations: Vec<u32>,
+        /// Evaluation budgets to list (repeatable): each run's champion within that many
+        /// evaluations (a traced one-optimisation run's from its trace.jsonl).
+        #[arg(long = "budget")]
+        budgets: Vec<u64>,
     },
     /// Genome tools: make the minimal genome, or check and describe a genome file.
     #[command(subcommand)]
@@ -389,7 +393,11 @@ fn run(cli: Cli) -> Result<()> {
             log,
             x_axis,
         } => plot::plot(&runs, &out, log, x_axis)?,
-        Command::Table { runs, generations } => table::table(&runs, &generations)?,
+        Command::Table {
+            runs,
+            generations,
+            budgets,
+        } => table::table(&runs, &generations, &budgets)?,
         Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
         Command::Eval {
             genome,

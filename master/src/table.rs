@@ -10,11 +10,17 @@ use crate::rundir::RunLog;
 use anyhow::{Context, Result, bail};
 use eant_common::servo::PoseSet;
 
-/// One generation of one run, as its generations.jsonl line says.
+/// One generation of one run, as its generations.jsonl line says, or a run's champion
+/// at an evaluation budget.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     pub run: String,
     pub generation: u32,
+    /// The budget this row is the champion of (`--budget`); absent: a generation's row.
+    pub budget: Option<u64>,
+    /// Whether `generation` names the row (a traced run's point within its one
+    /// optimisation has none of its own).
+    pub from_trace: bool,
     pub fitted: PoseSet,
     /// The run's scoring margin while fitting, mm (0: the paper's e).
     pub margin: f64,
@@ -24,7 +30,8 @@ pub struct Row {
     pub neurons: u64,
     pub weights: u64,
     pub fevals: u64,
-    pub wall_seconds: f64,
+    /// Absent for a trace point (a trace records no times).
+    pub wall_seconds: Option<f64>,
 }
 
 const TEST_POSES: f64 = 937.0;
@@ -56,10 +63,17 @@ impl Row {
             0.0 => self.fitted.name().to_string(),
             m => format!("{}, margin {m} mm", self.fitted.name()),
         };
+        let at = match (self.budget, self.from_trace) {
+            (None, _) => format!("generation {}", self.generation),
+            (Some(b), true) => format!("budget {}", thousands(b)),
+            (Some(b), false) => format!("budget {}, generation {}", thousands(b), self.generation),
+        };
+        let wall = self
+            .wall_seconds
+            .map_or_else(|| "–".to_string(), |w| format!("{w:.0} s"));
         format!(
-            "| {}, generation {} | {fitted} | {:.2} | {:.2} | {:.3} | {fit} / {held} | {:+.0} % | {} / {} | {} | {:.0} s |",
+            "| {}, {at} | {fitted} | {:.2} | {:.2} | {:.3} | {fit} / {held} | {:+.0} % | {} / {} | {} | {wall} |",
             self.run,
-            self.generation,
             self.test_error,
             self.train_error,
             (self.test_error / (4.0 * TEST_POSES)).sqrt(),
@@ -68,12 +82,11 @@ impl Row {
             self.neurons,
             self.weights,
             thousands(self.fevals),
-            self.wall_seconds,
         )
     }
 }
 
-pub const HEADER: &str = "| run | fitted on | e (937) | e (2000) | RMS mm (937) | per pose (fitted / held-out) | gap | neurons / weights | fevals | wall |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|";
+pub const HEADER: &str = "| run | fitted on | e (937) | e (2000) | RMS mm (937) | per pose (fitted / held-out) | gap | neurons / weights | evaluations | wall |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|";
 
 fn thousands(n: u64) -> String {
     let digits = n.to_string();
@@ -87,8 +100,47 @@ fn thousands(n: u64) -> String {
     out
 }
 
-/// The rows of `dir` at `generations` (each must be in its log), or at its last one.
-pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
+/// A traced one-optimisation run's points as rows, with the structure of `shape` (its
+/// generation's row).
+fn trace_rows(path: &Path, shape: &Row) -> Result<Vec<Row>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut rows = Vec::new();
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let at = || format!("{} line {}", path.display(), n + 1);
+        let value: serde_json::Value = serde_json::from_str(line).with_context(at)?;
+        let number = |key: &str| {
+            value[key]
+                .as_f64()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .with_context(|| format!("{}: no finite, non-negative {key}", at()))
+        };
+        let (fitted, heldout) = (number("error")?, number("heldout_error")?);
+        let (test_error, train_error) = match shape.fitted {
+            PoseSet::Test => (fitted, heldout),
+            PoseSet::Train => (heldout, fitted),
+        };
+        rows.push(Row {
+            from_trace: true,
+            test_error,
+            train_error,
+            fevals: value["fevals"]
+                .as_u64()
+                .with_context(|| format!("{}: no count fevals", at()))?,
+            wall_seconds: None,
+            ..shape.clone()
+        });
+    }
+    Ok(rows)
+}
+
+/// The rows of `dir` at `budgets` (each run's champion within that many evaluations), at
+/// `generations` (each must be in its log), or at its last one.
+pub fn read_rows(dir: &Path, generations: &[u32], budgets: &[u64]) -> Result<Vec<Row>> {
     let run = RunLog::read(dir)?;
     let mut rows = Vec::new();
     for (n, value) in &run.lines {
@@ -108,6 +160,8 @@ pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
         rows.push(Row {
             run: run.name.clone(),
             generation: u32::try_from(count("generation")?).with_context(at)?,
+            budget: None,
+            from_trace: false,
             fitted: run.config.fitness_set,
             margin: run.config.fitness_margin,
             test_error: number(test_key)?,
@@ -115,8 +169,46 @@ pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
             neurons: count("best_neurons")?,
             weights: count("best_weights")?,
             fevals: count("fevals")?,
-            wall_seconds: number("wall_seconds")?,
+            wall_seconds: Some(number("wall_seconds")?),
         });
+    }
+    if !budgets.is_empty() {
+        let trace = dir.join(crate::reporter::TRACE_FILE);
+        let one_optimisation = run.config.generations == 1 && run.config.runs_per_individual == 1;
+        let points = if one_optimisation && trace.exists() {
+            let shape = rows.first().cloned().with_context(|| {
+                format!("{} has no finished generation", run.log_path.display())
+            })?;
+            trace_rows(&trace, &shape)?
+        } else {
+            Vec::new()
+        };
+        return budgets
+            .iter()
+            .map(|&budget| {
+                // A trace point of budget B is what the run gives with max_fevals = B:
+                // B evaluations after its start.
+                let found = if points.is_empty() {
+                    rows.iter().rev().find(|r| r.fevals <= budget)
+                } else {
+                    points
+                        .iter()
+                        .rev()
+                        .find(|r| r.fevals <= budget.saturating_add(1))
+                };
+                found
+                    .map(|r| Row {
+                        budget: Some(budget),
+                        ..r.clone()
+                    })
+                    .with_context(|| {
+                        format!(
+                            "{} has no champion within {budget} evaluations",
+                            dir.display()
+                        )
+                    })
+            })
+            .collect();
     }
     if generations.is_empty() {
         return match rows.pop() {
@@ -136,10 +228,13 @@ pub fn read_rows(dir: &Path, generations: &[u32]) -> Result<Vec<Row>> {
 }
 
 /// Prints the header and every run's rows.
-pub fn table(runs: &[PathBuf], generations: &[u32]) -> Result<()> {
+pub fn table(runs: &[PathBuf], generations: &[u32], budgets: &[u64]) -> Result<()> {
+    if !generations.is_empty() && !budgets.is_empty() {
+        bail!("rows are at generations (--at) or at budgets (--budget), not both");
+    }
     let mut text = HEADER.to_string();
     for dir in runs {
-        for row in read_rows(dir, generations)? {
+        for row in read_rows(dir, generations, budgets)? {
             text.push('\n');
             text.push_str(&row.markdown());
         }
@@ -157,6 +252,8 @@ mod tests {
         let row = Row {
             run: "r".into(),
             generation: 9,
+            budget: None,
+            from_trace: false,
             fitted: PoseSet::Test,
             margin: 0.0,
             test_error: 191.31,
@@ -164,7 +261,7 @@ mod tests {
             neurons: 11,
             weights: 80,
             fevals: 4_378_212,
-            wall_seconds: 504.6,
+            wall_seconds: Some(504.6),
         };
         // 563.94 / 2000 against 191.31 / 937: the published 38 %.
         assert!((row.gap() - 0.381).abs() < 1e-3, "{}", row.gap());
@@ -195,6 +292,25 @@ mod tests {
             ..row.clone()
         };
         assert!(even.markdown().contains("| +0 % |"), "{}", even.markdown());
+        let at_a_budget = Row {
+            budget: Some(1_000_000),
+            ..row.clone()
+        };
+        assert!(
+            at_a_budget
+                .markdown()
+                .starts_with("| r, budget 1,000,000, generation 9 |")
+        );
+        let traced = Row {
+            from_trace: true,
+            wall_seconds: None,
+            ..at_a_budget
+        };
+        let text = traced.markdown();
+        assert!(
+            text.starts_with("| r, budget 1,000,000 |") && text.ends_with("| – |"),
+            "{text}"
+        );
         assert_eq!(thousands(999), "999");
         assert_eq!(thousands(1_000), "1,000");
     }

@@ -97,3 +97,82 @@ fn a_missing_generation_or_field_is_named() {
         "{err}"
     );
 }
+
+/// `--budget B`: an EANT run's last generation within B evaluations, and a traced
+/// one-optimisation run's trace point of budget B (the run max_fevals = B gives, its start
+/// being one more evaluation); a budget nothing fits in, or one mixed with --at, is named.
+#[test]
+fn rows_at_budgets_take_the_champion_within_each() {
+    let eant = run_dir("budget-eant", "fitness_set = \"train\"\n");
+    let fixed = run_dir(
+        "budget-fixed",
+        "fitness_set = \"train\"\ninitial_hidden = 8\ngenerations = 1\nruns_per_individual = 1\n",
+    );
+    std::fs::write(
+        fixed.join("trace.jsonl"),
+        "{\"generation\":0,\"fevals\":991,\"error\":900.0,\"heldout_error\":450.0}\n\
+         {\"generation\":0,\"fevals\":2001,\"error\":800.0,\"heldout_error\":400.0}\n\
+         {\"generation\":0,\"fevals\":2501,\"error\":750.0,\"heldout_error\":350.0}\n",
+    )
+    .unwrap();
+    let text = stdout_of(&[
+        "table",
+        eant.to_str().unwrap(),
+        fixed.to_str().unwrap(),
+        "--budget",
+        "30000",
+        "--budget",
+        "59999",
+    ]);
+    let rows: Vec<&str> = text.lines().skip(2).collect();
+    let (e, f) = (
+        eant.file_name().unwrap().to_str().unwrap(),
+        fixed.file_name().unwrap().to_str().unwrap(),
+    );
+    assert!(
+        text.lines()
+            .next()
+            .unwrap()
+            .contains("| evaluations | wall |"),
+        "{text}"
+    );
+    assert!(
+        rows[0].starts_with(&format!(
+            "| {e}, budget 30,000, generation 0 | train | 350.00 | 700.00 |"
+        )),
+        "{text}"
+    );
+    assert!(
+        rows[1].starts_with(&format!("| {e}, budget 59,999, generation 0 |")),
+        "{text}"
+    );
+    assert!(
+        rows[2].starts_with(&format!("| {f}, budget 30,000 | train | 350.00 | 750.00 |")),
+        "{text}"
+    );
+    assert_eq!(rows.len(), 4, "{text}");
+    let early = stdout_of(&["table", fixed.to_str().unwrap(), "--budget", "2000"]);
+    let row = early.lines().nth(2).unwrap();
+    assert!(
+        row.starts_with(&format!("| {f}, budget 2,000 | train | 400.00 | 800.00 |")),
+        "{early}"
+    );
+    assert!(row.ends_with("| 2,001 | – |"), "{early}");
+    // The EANT run has no generation within 2,000 evaluations.
+    let said = master(&["table", eant.to_str().unwrap(), "--budget", "2000"]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(
+        !said.status.success() && err.contains("no champion within 2000"),
+        "{err}"
+    );
+    let both = master(&[
+        "table",
+        eant.to_str().unwrap(),
+        "--budget",
+        "2000",
+        "--at",
+        "0",
+    ]);
+    let err = String::from_utf8_lossy(&both.stderr);
+    assert!(!both.status.success() && err.contains("not both"), "{err}");
+}
