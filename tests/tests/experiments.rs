@@ -107,3 +107,53 @@ fn the_exported_champions_score_what_is_published() {
         }
     }
 }
+
+/// The committed best-so-far traces (`trace.jsonl` of a fixed-topology run, copied as
+/// `*.trace.jsonl` beside the run's last champion, whose structure every point shares)
+/// still give their published errors on both pose sets, and end at that champion.
+#[test]
+fn the_committed_traces_score_what_they_say() {
+    use eant_common::genome::Genome;
+    use eant_common::servo::{PoseSet, ServoTask};
+
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results/fixed");
+    let (test, train) = (
+        ServoTask::new(PoseSet::Test),
+        ServoTask::new(PoseSet::Train),
+    );
+    let mut traces = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let Some(stem) = name.strip_suffix(".trace.jsonl") else {
+            continue;
+        };
+        traces += 1;
+        let champion = dir.join(format!("{stem}-10m.json"));
+        let champion = Genome::from_json(&std::fs::read_to_string(&champion).unwrap())
+            .unwrap_or_else(|e| panic!("{}: {e}", champion.display()));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let points: Vec<serde_json::Value> = text
+            .lines()
+            .map(|line| serde_json::from_str(line).unwrap())
+            .collect();
+        assert!(points.len() >= 10, "{name}: every budget from 1,000 on");
+        for (n, point) in points.iter().enumerate() {
+            let weights: Vec<f64> = serde_json::from_value(point["weights"].clone()).unwrap();
+            let genome = champion.with_weights(&weights).unwrap();
+            for (task, key) in [(&train, "error"), (&test, "heldout_error")] {
+                let error = task.evaluate_genome(&genome).unwrap().error;
+                let want = point[key].as_f64().unwrap();
+                assert!(
+                    (error - want).abs() <= 1e-9 * want,
+                    "{name} line {}: {key} {error} vs {want}",
+                    n + 1
+                );
+            }
+        }
+        let last: Vec<f64> =
+            serde_json::from_value(points.last().unwrap()["weights"].clone()).unwrap();
+        assert_eq!(last, champion.weights(), "{name} ends at its champion");
+    }
+    assert!(traces >= 3, "the 10-8-3 baseline's traces, seeds 1-3");
+}
