@@ -157,3 +157,21 @@ fn the_committed_traces_score_what_they_say() {
     }
     assert!(traces >= 3, "the 10-8-3 baseline's traces, seeds 1-3");
 }
+
+#[test]
+fn the_grown_preset_starts_as_the_fixed_baseline_and_then_searches_structure() {
+    let grown = preset("eant-grown.toml");
+    let fixed = preset("fixed.toml");
+    // Generation 0 is the baseline's run: same structure, step size and fitting poses.
+    assert_eq!(grown.initial_hidden, fixed.initial_hidden);
+    assert_eq!(grown.cmaes.sigma0, fixed.cmaes.sigma0);
+    assert_eq!(
+        (grown.fitness_set, grown.seed),
+        (fixed.fitness_set, fixed.seed)
+    );
+    assert_eq!(grown.runs_per_individual, fixed.runs_per_individual);
+    // Then structure search, to a total budget.
+    assert!(grown.generations > 1 && grown.max_total_fevals == Some(10_000_000));
+    assert_eq!(grown.cmaes.child_sigma0, Some(0.003));
+    assert!(grown.trace_runs && grown.mutation.add_subnetwork);
+}
