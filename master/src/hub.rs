@@ -525,6 +525,11 @@ mod tests {
             &|r| r.trace[1].weights.truncate(29),
             "30 finite weights",
         );
+        refused(
+            &job,
+            &|r| r.trace[0].weights[3] = f64::NAN,
+            "weight 3 is not finite",
+        );
         refused(&job, &|r| r.trace.swap(0, 1), "does not follow");
         refused(
             &job,
