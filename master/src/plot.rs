@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use eant_common::config::Strategy;
 use eant_common::servo::{PoseSet, ServoTask, baseline};
 use plotters::prelude::*;
@@ -50,12 +50,21 @@ pub fn read_run(dir: &Path, x_axis: XAxis) -> Result<Curve> {
         PoseSet::Test => "",
         PoseSet::Train => ", fitted on 2000 poses",
     };
-    let one_optimisation = run.config.generations == 1 && run.config.runs_per_individual == 1;
-    let trace = dir.join(crate::reporter::TRACE_FILE);
-    let points = if x_axis == XAxis::Evaluations && one_optimisation && trace.exists() {
-        trace_points(&trace, run.config.fitness_set)?
-    } else {
-        generation_points(&run, x_axis)?
+    let trace = match x_axis {
+        XAxis::Evaluations => run.trace()?,
+        XAxis::Generations => None,
+    };
+    let points = match trace {
+        Some(trace) => {
+            if trace.iter().any(|p| p.fevals == 0 || p.test_error <= 0.0) {
+                bail!("{}: a trace point needs fevals and a positive e", run.name);
+            }
+            trace
+                .iter()
+                .map(|p| (p.fevals as f64, p.test_error))
+                .collect()
+        }
+        None => generation_points(&run, x_axis)?,
     };
     if points.is_empty() {
         bail!("{} has no finished generation", run.log_path.display());
@@ -82,36 +91,6 @@ fn generation_points(run: &RunLog, x_axis: XAxis) -> Result<Vec<(f64, f64)>> {
             _ => bail!(
                 "{}: needs a {x_key} and a positive, finite {column}",
                 run.at(*n)
-            ),
-        }
-    }
-    Ok(points)
-}
-
-/// A trace's points on the 937 test poses: held out for a run fitted to the 2000.
-fn trace_points(path: &Path, fitness_set: PoseSet) -> Result<Vec<(f64, f64)>> {
-    let column = match fitness_set {
-        PoseSet::Test => "error",
-        PoseSet::Train => "heldout_error",
-    };
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut points = Vec::new();
-    for (n, line) in text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-    {
-        let value: serde_json::Value = serde_json::from_str(line)
-            .with_context(|| format!("{} line {}", path.display(), n + 1))?;
-        let fevals = value["fevals"].as_u64().filter(|&f| f > 0);
-        let error = value[column].as_f64().filter(|e| e.is_finite() && *e > 0.0);
-        match (fevals, error) {
-            (Some(f), Some(e)) => points.push((f as f64, e)),
-            _ => bail!(
-                "{} line {}: needs fevals and a positive, finite {column}",
-                path.display(),
-                n + 1
             ),
         }
     }

@@ -7,6 +7,15 @@ use anyhow::{Context, Result};
 use eant_common::config::RunConfig;
 use eant_common::servo::PoseSet;
 
+/// One point of a traced run: its evaluations, and e on the 937 test poses and on the
+/// 2000 training poses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TraceLine {
+    pub fevals: u64,
+    pub test_error: f64,
+    pub train_error: f64,
+}
+
 pub struct RunLog {
     /// The directory's name, for legends and table rows.
     pub name: String,
@@ -46,6 +55,48 @@ impl RunLog {
             log_path,
             lines,
         })
+    }
+
+    /// A traced run of one optimisation (one generation of one run, so the trace's
+    /// evaluations are the run's): its `trace.jsonl` points in file order. None for any
+    /// other run, or one without a trace.
+    pub fn trace(&self) -> Result<Option<Vec<TraceLine>>> {
+        let path = self.log_path.with_file_name(crate::reporter::TRACE_FILE);
+        let one_optimisation = self.config.generations == 1 && self.config.runs_per_individual == 1;
+        if !one_optimisation || !path.exists() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        let mut points = Vec::new();
+        for (n, line) in text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+        {
+            let at = || format!("{} line {}", path.display(), n + 1);
+            let value: serde_json::Value = serde_json::from_str(line).with_context(at)?;
+            let number = |key: &str| {
+                value[key]
+                    .as_f64()
+                    .filter(|v| v.is_finite() && *v >= 0.0)
+                    .with_context(|| format!("{}: no finite, non-negative {key}", at()))
+            };
+            let (fitted, heldout) = (number("error")?, number("heldout_error")?);
+            let (test_error, train_error) = match self.config.fitness_set {
+                PoseSet::Test => (fitted, heldout),
+                PoseSet::Train => (heldout, fitted),
+            };
+            let fevals = value["fevals"]
+                .as_u64()
+                .with_context(|| format!("{}: no count fevals", at()))?;
+            points.push(TraceLine {
+                fevals,
+                test_error,
+                train_error,
+            });
+        }
+        Ok(Some(points))
     }
 
     /// "PATH line N", for errors about one line.

@@ -100,44 +100,6 @@ fn thousands(n: u64) -> String {
     out
 }
 
-/// A traced one-optimisation run's points as rows, with the structure of `shape` (its
-/// generation's row).
-fn trace_rows(path: &Path, shape: &Row) -> Result<Vec<Row>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut rows = Vec::new();
-    for (n, line) in text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-    {
-        let at = || format!("{} line {}", path.display(), n + 1);
-        let value: serde_json::Value = serde_json::from_str(line).with_context(at)?;
-        let number = |key: &str| {
-            value[key]
-                .as_f64()
-                .filter(|v| v.is_finite() && *v >= 0.0)
-                .with_context(|| format!("{}: no finite, non-negative {key}", at()))
-        };
-        let (fitted, heldout) = (number("error")?, number("heldout_error")?);
-        let (test_error, train_error) = match shape.fitted {
-            PoseSet::Test => (fitted, heldout),
-            PoseSet::Train => (heldout, fitted),
-        };
-        rows.push(Row {
-            from_trace: true,
-            test_error,
-            train_error,
-            fevals: value["fevals"]
-                .as_u64()
-                .with_context(|| format!("{}: no count fevals", at()))?,
-            wall_seconds: None,
-            ..shape.clone()
-        });
-    }
-    Ok(rows)
-}
-
 /// The rows of `dir` at `budgets` (each run's champion within that many evaluations), at
 /// `generations` (each must be in its log), or at its last one.
 pub fn read_rows(dir: &Path, generations: &[u32], budgets: &[u64]) -> Result<Vec<Row>> {
@@ -173,15 +135,25 @@ pub fn read_rows(dir: &Path, generations: &[u32], budgets: &[u64]) -> Result<Vec
         });
     }
     if !budgets.is_empty() {
-        let trace = dir.join(crate::reporter::TRACE_FILE);
-        let one_optimisation = run.config.generations == 1 && run.config.runs_per_individual == 1;
-        let points = if one_optimisation && trace.exists() {
-            let shape = rows.first().cloned().with_context(|| {
-                format!("{} has no finished generation", run.log_path.display())
-            })?;
-            trace_rows(&trace, &shape)?
-        } else {
-            Vec::new()
+        let points = match run.trace()? {
+            Some(trace) => {
+                // Every point has the structure of the run's one generation.
+                let shape = rows.first().cloned().with_context(|| {
+                    format!("{} has no finished generation", run.log_path.display())
+                })?;
+                trace
+                    .iter()
+                    .map(|p| Row {
+                        from_trace: true,
+                        test_error: p.test_error,
+                        train_error: p.train_error,
+                        fevals: p.fevals,
+                        wall_seconds: None,
+                        ..shape.clone()
+                    })
+                    .collect()
+            }
+            None => Vec::new(),
         };
         return budgets
             .iter()
