@@ -1,7 +1,8 @@
 //! Runtime choice of wider vector instructions. Only plain IEEE additions,
 //! multiplications, divisions and integer operations are vectorised (Rust never fuses them
-//! into FMAs), so every kernel gives the same bits on every machine: a cluster of mixed
-//! CPUs still agrees exactly. The shipped build targets baseline x86-64 and picks a kernel
+//! into FMAs), plus explicit FMAs where their one rounding is provably the value the
+//! separate operations give ([`crate::detmath::ExactResidual`]), so every kernel gives the
+//! same bits on every machine: a cluster of mixed CPUs still agrees exactly. The shipped build targets baseline x86-64 and picks a kernel
 //! at run time, so nothing compiled in depends on the build machine's CPU.
 
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -14,9 +15,9 @@ pub enum Kernel {
     Auto,
     /// Baseline instructions only (SSE2 on x86-64).
     Portable,
-    /// AVX2, without FMA.
+    /// AVX2 and FMA.
     Avx2,
-    /// AVX-512 (foundation), without FMA.
+    /// AVX-512 (foundation).
     Avx512,
 }
 
@@ -130,10 +131,11 @@ fn widest() -> Kernel {
     }
 }
 
-/// Whether this CPU runs AVX2 code (the check is cached by the standard library).
+/// Whether this CPU runs the AVX2 kernel, which needs FMA too (every such x86 CPU has
+/// both; the checks are cached by the standard library).
 #[cfg(target_arch = "x86_64")]
 pub fn has_avx2() -> bool {
-    std::arch::is_x86_feature_detected!("avx2")
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// Other architectures run the portable kernels.
@@ -155,33 +157,51 @@ pub fn has_avx512() -> bool {
 }
 
 /// Defines `fn name(kernel: Kernel, args…)` whose body is compiled three times, for the
-/// baseline target, with AVX2 and with AVX-512, and runs the copy `kernel` resolves to.
-/// Bodies must be plain loops over independent elements, so all copies round alike.
+/// baseline target, with AVX2 and FMA, and with AVX-512, and runs the copy `kernel`
+/// resolves to. Bodies must be plain loops over independent elements, so all copies round
+/// alike. A body declared `fn name<R>(…)` gets the kernel's way of rounding n − q·d once
+/// as `R` ([`crate::detmath::ExactResidual`]: separate products on the baseline target,
+/// one FMA where the kernel has it, with the same bits).
 macro_rules! kernel_fn {
     ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
         $crate::simd::kernel_fn! {
-            $(#[$meta])* $vis fn $name($($arg: $ty),*) -> () $body
+            $(#[$meta])* $vis fn $name<Unused>($($arg: $ty),*) -> () $body
         }
     };
     ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty $body:block) => {
+        $crate::simd::kernel_fn! {
+            $(#[$meta])* $vis fn $name<Unused>($($arg: $ty),*) -> $ret $body
+        }
+    };
+    ($(#[$meta:meta])* $vis:vis fn $name:ident<$residual:ident>($($arg:ident : $ty:ty),* $(,)?) $body:block) => {
+        $crate::simd::kernel_fn! {
+            $(#[$meta])* $vis fn $name<$residual>($($arg: $ty),*) -> () $body
+        }
+    };
+    ($(#[$meta:meta])* $vis:vis fn $name:ident<$residual:ident>($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty $body:block) => {
         $(#[$meta])*
         // Kernels take their slices one by one, so that the loops see plain arrays.
         #[allow(clippy::too_many_arguments)]
         $vis fn $name(kernel: $crate::simd::Kernel, $($arg: $ty),*) -> $ret {
             #[inline(always)]
+            // Only bodies that divide (tanh, the logistic) use the residual.
+            #[allow(clippy::too_many_arguments, clippy::extra_unused_type_parameters)]
+            fn body<$residual: $crate::detmath::ExactResidual>($($arg: $ty),*) -> $ret $body
             #[allow(clippy::too_many_arguments)]
-            fn portable($($arg: $ty),*) -> $ret $body
+            fn portable($($arg: $ty),*) -> $ret {
+                body::<$crate::detmath::SeparateProducts>($($arg),*)
+            }
             #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx2")]
+            #[target_feature(enable = "avx2,fma")]
             #[allow(clippy::too_many_arguments)]
             fn avx2($($arg: $ty),*) -> $ret {
-                portable($($arg),*)
+                body::<$crate::detmath::FusedProduct>($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx512f")]
             #[allow(clippy::too_many_arguments)]
             fn avx512($($arg: $ty),*) -> $ret {
-                portable($($arg),*)
+                body::<$crate::detmath::FusedProduct>($($arg),*)
             }
             match kernel.resolve() {
                 // SAFETY: `resolve` only returns kernels the CPU supports.

@@ -7,13 +7,13 @@
 use crate::simd::kernel_fn;
 
 macro_rules! in_place {
-    ($($(#[$meta:meta])* $name:ident => $scalar:path;)+) => {
+    ($($(#[$meta:meta])* $name:ident => $($scalar:ident)::+ $(::<$r:ident>)?;)+) => {
         $(
             kernel_fn! {
                 $(#[$meta])*
-                pub fn $name(values: &mut [f64]) {
+                pub fn $name<R>(values: &mut [f64]) {
                     for v in values.iter_mut() {
-                        *v = $scalar(*v);
+                        *v = $($scalar)::+ $(::<$r>)?(*v);
                     }
                 }
             }
@@ -23,9 +23,9 @@ macro_rules! in_place {
 
 in_place! {
     /// `v ← tanh v` for every element.
-    tanh => super::tanh_branch_free;
+    tanh => super::tanh_branch_free_with::<R>;
     /// `v ← logistic v` for every element.
-    logistic => super::logistic;
+    logistic => super::logistic_with::<R>;
     /// `v ← eᵛ` for every element.
     exp => super::exp;
     /// `v ← ln v` for every element.

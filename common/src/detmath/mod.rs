@@ -1,5 +1,6 @@
 //! Transcendental functions from IEEE additions, multiplications, divisions and integer
-//! operations only, in a fixed order and never fused into FMAs. libm picks FMA or non-FMA
+//! operations only, in a fixed order and never contracted into FMAs (the one FMA, in the
+//! SIMD kernels, gives an exact residual's bits: [`ExactResidual`]). libm picks FMA or non-FMA
 //! code paths by CPU and differs between platforms, so its last bit can differ between the
 //! machines of a cluster; these give the same bits everywhere, and every fitness and every
 //! weight is computed with them (a clippy `disallowed-methods` list keeps libm out of this
@@ -216,15 +217,48 @@ fn exp_negative_dd(a: f64) -> (f64, f64) {
     (select(a > -EXP_UNDERFLOW, 0.0, hi), lo)
 }
 
+/// n − q·d rounded once, for the quotients of `tanh` and `logistic`, where q ≈ n/d to a
+/// few ulp and q·d neither overflows nor underflows. There the two forms give the same
+/// bits: Dekker's product q·d = p + e is exact, n − p is exact (Sterbenz: p lies within a
+/// factor of two of n), so (n − p) − e rounds the exact n − q·d once, which is what one
+/// FMA does. SIMD kernels with FMA take [`FusedProduct`] (a dozen operations fewer per
+/// quotient); the baseline target and scalar code take [`SeparateProducts`].
+pub trait ExactResidual {
+    fn residual(n: f64, q: f64, d: f64) -> f64;
+}
+
+/// [`ExactResidual`] from IEEE multiplications and additions (Dekker's product).
+pub enum SeparateProducts {}
+
+/// [`ExactResidual`] as one FMA: only in code compiled with FMA (the AVX2 and AVX-512
+/// kernels); elsewhere it would be a slow libm call with the same bits.
+pub enum FusedProduct {}
+
+impl ExactResidual for SeparateProducts {
+    #[inline(always)]
+    fn residual(n: f64, q: f64, d: f64) -> f64 {
+        let (p, p_err) = two_product(q, d);
+        (n - p) - p_err
+    }
+}
+
+impl ExactResidual for FusedProduct {
+    #[inline(always)]
+    // The one FMA the crate allows: its single rounding is the exact residual rounded
+    // once, the same bits as `SeparateProducts` (tested over both functions' ranges).
+    #[allow(clippy::disallowed_methods)]
+    fn residual(n: f64, q: f64, d: f64) -> f64 {
+        (-q).mul_add(d, n)
+    }
+}
+
 /// n / d for double-doubles n and d with d ∈ [1, 2]: the rounded quotient of the high
 /// parts corrected by the exact residual, so the result is within about 0.5 ulp.
 #[inline(always)]
-fn divide_dd(n_hi: f64, n_lo: f64, d_hi: f64, d_lo: f64) -> f64 {
+fn divide_dd<R: ExactResidual>(n_hi: f64, n_lo: f64, d_hi: f64, d_lo: f64) -> f64 {
     let inverse = 1.0 / d_hi;
     let q = n_hi * inverse;
-    let (p, p_err) = two_product(q, d_hi);
-    // n_hi − p is exact (the two are within a few ulp of each other).
-    let residual = (((n_hi - p) - p_err) + n_lo) - q * d_lo;
+    let residual = (R::residual(n_hi, q, d_hi) + n_lo) - q * d_lo;
     q + residual * inverse
 }
 
@@ -232,6 +266,12 @@ fn divide_dd(n_hi: f64, n_lo: f64, d_hi: f64, d_lo: f64) -> f64 {
 // Always inlined, so that loops over it vectorise.
 #[inline(always)]
 pub fn logistic(x: f64) -> f64 {
+    logistic_with::<SeparateProducts>(x)
+}
+
+/// [`logistic`] with the kernel's [`ExactResidual`]: the same bits.
+#[inline(always)]
+pub fn logistic_with<R: ExactResidual>(x: f64) -> f64 {
     let a = x.abs();
     let (e_hi, e_lo) = exp_negative_dd(a);
     let (d_hi, d_err) = fast_two_sum(1.0, e_hi);
@@ -239,7 +279,7 @@ pub fn logistic(x: f64) -> f64 {
     // σ(x) = 1/(1 + e^(−|x|)) for x ≥ 0, e^(−|x|)/(1 + e^(−|x|)) below.
     let negative = x < 0.0;
     let (n_hi, n_lo) = (select(negative, e_hi, 1.0), select(negative, e_lo, 0.0));
-    let y = divide_dd(n_hi, n_lo, d_hi, d_lo);
+    let y = divide_dd::<R>(n_hi, n_lo, d_hi, d_lo);
     select(x.is_nan(), x, y)
 }
 
@@ -266,13 +306,13 @@ fn exp_negative_dd_for_tanh(b: f64) -> (f64, f64) {
 /// tanh a for a ≥ `TANH_SERIES_LIMIT` (or NaN): (1 − u)/(1 + u) with u = e^(−2a), both
 /// parts carried exactly.
 #[inline(always)]
-fn tanh_far(a: f64) -> f64 {
+fn tanh_far<R: ExactResidual>(a: f64) -> f64 {
     // tanh(22) rounds to 1; clamping keeps e^(−2a) normal.
     let clamped = select(a > 22.0, 22.0, a);
     let (u_hi, u_lo) = exp_negative_dd_for_tanh(2.0 * clamped);
     let (n_hi, n_err) = fast_two_sum(1.0, -u_hi);
     let (d_hi, d_err) = fast_two_sum(1.0, u_hi);
-    divide_dd(n_hi, n_err - u_lo, d_hi, d_err + u_lo)
+    divide_dd::<R>(n_hi, n_err - u_lo, d_hi, d_err + u_lo)
 }
 
 /// tanh |x| given the sign and NaN of x back.
@@ -290,7 +330,7 @@ pub fn tanh(x: f64) -> f64 {
     let y = if a < TANH_SERIES_LIMIT {
         tanh_near(a)
     } else {
-        tanh_far(a)
+        tanh_far::<SeparateProducts>(a)
     };
     tanh_signed(x, y)
 }
@@ -299,8 +339,17 @@ pub fn tanh(x: f64) -> f64 {
 /// vectorise (always inlined for that).
 #[inline(always)]
 pub fn tanh_branch_free(x: f64) -> f64 {
+    tanh_branch_free_with::<SeparateProducts>(x)
+}
+
+/// [`tanh_branch_free`] with the kernel's [`ExactResidual`]: the same bits.
+#[inline(always)]
+pub fn tanh_branch_free_with<R: ExactResidual>(x: f64) -> f64 {
     let a = x.abs();
-    tanh_signed(x, select(a < TANH_SERIES_LIMIT, tanh_near(a), tanh_far(a)))
+    tanh_signed(
+        x,
+        select(a < TANH_SERIES_LIMIT, tanh_near(a), tanh_far::<R>(a)),
+    )
 }
 
 /// ln x (−∞ at 0, NaN below).

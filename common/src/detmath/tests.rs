@@ -275,3 +275,53 @@ fn the_exp_of_tanh_gives_the_general_bits_where_tanh_uses_it() {
         );
     }
 }
+
+/// One FMA for the quotients' residual gives the bits of Dekker's separate products over
+/// both functions' whole ranges: tanh's quotient for |x| up to its clamp at 22 and beyond,
+/// the logistic's down to where e^(−|x|) is subnormal and then 0.
+#[test]
+fn the_fused_residual_gives_the_separate_products_bits() {
+    let tanh_points = symmetric(points(0.0, 25.0, 200_001).chain([0.125, 22.0, 1e-300, 1e300]));
+    for x in tanh_points {
+        assert_eq!(
+            tanh_branch_free_with::<FusedProduct>(x).to_bits(),
+            tanh_branch_free_with::<SeparateProducts>(x).to_bits(),
+            "tanh at {x:e}"
+        );
+    }
+    let logistic_points = symmetric(
+        points(0.0, 40.0, 100_001)
+            .chain(points(690.0, 760.0, 100_001))
+            .chain([708.4, 745.1, 745.2, 1e300, f64::INFINITY]),
+    );
+    for x in logistic_points {
+        assert_eq!(
+            logistic_with::<FusedProduct>(x).to_bits(),
+            logistic_with::<SeparateProducts>(x).to_bits(),
+            "logistic at {x:e}"
+        );
+    }
+    // And over random bit patterns of every exponent.
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    for _ in 0..200_000 {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let x = f64::from_bits(state);
+        for (fused, separate) in [
+            (
+                tanh_branch_free_with::<FusedProduct>(x),
+                tanh_branch_free_with::<SeparateProducts>(x),
+            ),
+            (
+                logistic_with::<FusedProduct>(x),
+                logistic_with::<SeparateProducts>(x),
+            ),
+        ] {
+            assert!(
+                fused.to_bits() == separate.to_bits() || (fused.is_nan() && separate.is_nan()),
+                "at {x:e}"
+            );
+        }
+    }
+}

@@ -78,7 +78,7 @@ kernel_fn! {
     /// or it balanced `max_steps`); returns those lanes as a bit mask. Idle lanes are put
     /// back at the standard start after every step, so they never wander into the slow
     /// ranges of the trigonometry.
-    fn advance(
+    fn advance<R>(
         network: &CompiledNetwork,
         physics: &Physics,
         observe: Observe,
@@ -97,7 +97,7 @@ kernel_fn! {
                     input[l] = state[i][l] / d;
                 }
             }
-            network.step_lanes(ws);
+            network.step_lanes::<R>(ws);
             let y = *network.output_lanes(ws, 0);
             let force: Lanes = std::array::from_fn(|l| force_from_output((y[l] + 1.0) / 2.0));
             for _ in 0..RK4_STEPS_PER_ACTION {

@@ -10,7 +10,7 @@ use crate::simd::kernel_fn;
 const GROUP: usize = 8;
 
 kernel_fn! {
-    pub(super) fn run_neurons(
+    pub(super) fn run_neurons<R>(
         network: &CompiledNetwork,
         values: &mut [f64],
         weights: &[f64],
@@ -23,7 +23,7 @@ kernel_fn! {
         let mut start = 0;
         while start < lanes {
             let width = LANE_BLOCK.min(lanes - start);
-            run_block(network, values, weights, lanes, base, start, width);
+            run_block::<R>(network, values, weights, lanes, base, start, width);
             start += width;
         }
     }
@@ -34,7 +34,7 @@ const LANE_BLOCK: usize = 256;
 
 /// Every neuron of `network` over lanes `start..start + width`.
 #[inline(always)]
-fn run_block(
+fn run_block<R: detmath::ExactResidual>(
     network: &CompiledNetwork,
     values: &mut [f64],
     weights: &[f64],
@@ -81,12 +81,12 @@ fn run_block(
             Activation::Linear => {}
             Activation::Tanh => {
                 for v in out.iter_mut() {
-                    *v = detmath::tanh_branch_free(*v);
+                    *v = detmath::tanh_branch_free_with::<R>(*v);
                 }
             }
             Activation::Sigmoid => {
                 for v in out.iter_mut() {
-                    *v = detmath::logistic(*v);
+                    *v = detmath::logistic_with::<R>(*v);
                 }
             }
         }

@@ -101,9 +101,10 @@ impl LaneWorkspace {
 
 impl CompiledNetwork {
     /// One step of every lane of `ws` (made for this network). Always inlined, so that it
-    /// takes the SIMD kernel of the loop that calls it.
+    /// takes the SIMD kernel of the loop that calls it, whose [`detmath::ExactResidual`]
+    /// it uses (the bits are the same with either).
     #[inline(always)]
-    pub fn step_lanes(&self, ws: &mut LaneWorkspace) {
+    pub fn step_lanes<R: detmath::ExactResidual>(&self, ws: &mut LaneWorkspace) {
         let base = self.neuron_base();
         for (slot, op) in self.neurons.iter().enumerate() {
             let range = op.connections.start as usize..op.connections.end as usize;
@@ -121,12 +122,12 @@ impl CompiledNetwork {
                 Activation::Linear => {}
                 Activation::Tanh => {
                     for v in &mut sum {
-                        *v = detmath::tanh_branch_free(*v);
+                        *v = detmath::tanh_branch_free_with::<R>(*v);
                     }
                 }
                 Activation::Sigmoid => {
                     for v in &mut sum {
-                        *v = detmath::logistic(*v);
+                        *v = detmath::logistic_with::<R>(*v);
                     }
                 }
             }
@@ -203,7 +204,7 @@ mod tests {
                 let x: Lanes = std::array::from_fn(|l| ((step * 5 + k + l) % 9) as f64 - 4.0);
                 *lanes.input_mut(k) = x;
             }
-            network.step_lanes(&mut lanes);
+            network.step_lanes::<detmath::SeparateProducts>(&mut lanes);
             for (l, ws) in singles.iter_mut().enumerate() {
                 let x: Vec<f64> = (0..network.inputs()).map(|k| lanes.values[k][l]).collect();
                 ws.set_inputs(&x).expect("inputs");
@@ -221,7 +222,7 @@ mod tests {
         let mut handed = Workspace::new(&network, 1);
         network.prepare(&weights[3], &mut handed).expect("prepared");
         lanes.copy_lane_into(3, &mut handed).expect("same network");
-        network.step_lanes(&mut lanes);
+        network.step_lanes::<detmath::SeparateProducts>(&mut lanes);
         network.evaluate_prepared(&mut handed).expect("step");
         assert_eq!(
             network.output_lanes(&lanes, 0)[3].to_bits(),
