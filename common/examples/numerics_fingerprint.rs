@@ -24,6 +24,7 @@ fn main() {
     let settings = PoleSettings {
         cart_friction: false,
         bias_input: false,
+        ..Default::default()
     };
     for kind in [PoleKind::Sp, PoleKind::Dpv, PoleKind::Dpnv] {
         println!(

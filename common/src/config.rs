@@ -251,6 +251,11 @@ pub struct RunConfig {
     pub generations: u32,
     /// Stop early once the best error is at or below this; absent: never.
     pub target_error: Option<f64>,
+    /// Restart the search when it stalls: once this many generations have passed since
+    /// the best individual was made, the next generation starts again from the initial
+    /// structure (with that generation's random streams) and drops the old population;
+    /// 0: never.
+    pub restart_after: u32,
     /// Stop after the generation that brings the run's evaluations to this many or more
     /// (the champion of a budget B is then the last generation's at or below B); absent:
     /// `generations` alone.
@@ -282,6 +287,10 @@ pub struct RunConfig {
     /// `generations = 1` the run is CMA-ES on that fixed topology, the baseline EANT's
     /// structure search has to beat at equal evaluations.
     pub initial_hidden: Option<usize>,
+    /// Start from the smallest network with memory instead: the one output fed by every
+    /// input and by its own previous value (the pole tasks; Kassahun's minimal network
+    /// for DPNV has such a self-recurrent neuron).
+    pub initial_self_loop: bool,
     /// Every optimisation run records its best so far at 1, 2, 3 and 5 × 10ᵏ
     /// evaluations (its weights too), and the run writes them to `trace.jsonl` with
     /// their errors on both pose sets: one run then gives its result at every budget.
@@ -299,6 +308,7 @@ impl Default for RunConfig {
             fitness_margin: 0.0,
             generations: 10,
             target_error: None,
+            restart_after: 0,
             max_total_fevals: None,
             max_population: 20,
             structural_mutation_rate: 0.5,
@@ -312,6 +322,7 @@ impl Default for RunConfig {
             es: EsConfig::default(),
             output_activation: Activation::Linear,
             initial_hidden: None,
+            initial_self_loop: false,
             trace_runs: false,
             pole: PoleSettings::default(),
         }
@@ -364,6 +375,12 @@ fn overlay(base: &mut toml::Table, top: toml::Table) {
 }
 
 impl RunConfig {
+    /// Whether each generation ends with the success test of its best candidate (DPNV
+    /// under the spec's protocol; its per-iteration variant tests inside the runs).
+    pub fn tests_each_generation(&self) -> bool {
+        self.task == TaskName::Dpnv && !self.pole.test_each_iteration
+    }
+
     /// A task's defaults: the paper's settings for the servo task; for the pole tasks,
     /// tanh outputs (F = 10·y, Shark's mapping) and budgets sized for their fast
     /// solutions (EXPERIMENTS.md), with recurrent jumpers on for DPNV, which needs memory.
@@ -381,8 +398,23 @@ impl RunConfig {
         };
         match task {
             TaskName::Servo3 => servo,
-            TaskName::Sp | TaskName::Dpv => pole,
+            TaskName::Sp => pole,
+            // One run per structure keeps the count to the generation's end near the
+            // first solver's (both are the spec's counts).
+            TaskName::Dpv => RunConfig {
+                runs_per_individual: 1,
+                ..pole
+            },
+            // Counted to the end of the generation whose best passes the test, small
+            // generations win: one structure, one run, from the smallest network with
+            // memory, started again whenever a generation brings no improvement.
             TaskName::Dpnv => RunConfig {
+                generations: 300,
+                initial_self_loop: true,
+                max_population: 1,
+                runs_per_individual: 1,
+                max_results_per_individual: 1,
+                restart_after: 1,
                 mutation: MutationOperators {
                     add_recurrent_jumper: true,
                     ..MutationOperators::default()
@@ -502,6 +534,18 @@ impl RunConfig {
             && hidden > MAX_INITIAL_HIDDEN
         {
             return Err(out_of_range("initial_hidden", hidden, "[0, 4096]"));
+        }
+        if self.initial_self_loop && self.initial_hidden.is_some() {
+            return Err(ConfigError::Unsupported {
+                key: "initial_self_loop",
+                reason: "a run starts from one structure: initial_hidden or the self-loop, not both",
+            });
+        }
+        if self.initial_self_loop && self.task == TaskName::Servo3 {
+            return Err(ConfigError::Unsupported {
+                key: "initial_self_loop",
+                reason: "the self-loop has one output; the servo task needs three",
+            });
         }
         if self.max_total_fevals == Some(0) {
             return Err(out_of_range("max_total_fevals", 0, "[1, ∞)"));
@@ -720,6 +764,20 @@ mod tests {
         assert!(no_budget.contains("max_total_fevals"), "{no_budget}");
         let negative = refused("initial_hidden = -1\n");
         assert!(negative.contains("initial_hidden"), "{negative}");
+    }
+
+    /// The pole presets in `experiments/` spell out the built-in ones, so `run --task`
+    /// and `seeds --config experiments/<task>.toml` run the same settings.
+    #[test]
+    fn the_pole_preset_files_are_the_built_in_presets() {
+        for (file, task) in [("dpv", TaskName::Dpv), ("dpnv", TaskName::Dpnv)] {
+            let path = format!("{}/../experiments/{file}.toml", env!("CARGO_MANIFEST_DIR"));
+            let text = std::fs::read_to_string(&path).unwrap();
+            let from_file = RunConfig::from_toml(&text).unwrap();
+            assert_eq!(from_file, RunConfig::preset(task), "{path}");
+        }
+        let dpnv = RunConfig::preset(TaskName::Dpnv);
+        assert!(dpnv.tests_each_generation() && dpnv.initial_self_loop);
     }
 
     #[test]

@@ -32,24 +32,7 @@ pub fn first_solution(runs: &[&RunResult], before: u64) -> Option<(usize, Solved
         .enumerate()
         .filter_map(|(i, r)| r.solved.map(|s| (i, s)))
         .min_by_key(|&(i, s)| (s.iteration, i))?;
-    // Evaluations of run `r` in iterations 0..=k (saturating: the master checks every
-    // result's accounting, but the arithmetic must not wrap whatever it is given).
-    let through =
-        |r: &RunResult, k: u64| r.fevals.min(k.saturating_mul(r.lambda).saturating_add(1));
-    let until = |r: &RunResult| match at.iteration {
-        0 => 0,
-        k => through(r, k - 1),
-    };
-    let earlier = saturating_sum(runs.iter().map(|r| until(r)));
-    let same_iteration_before = saturating_sum(
-        runs[..winner]
-            .iter()
-            .map(|r| through(r, at.iteration).saturating_sub(until(r))),
-    );
-    let neat_style = saturating_sum([before, earlier, same_iteration_before, at.index, 1]);
-    let to_iteration_end = saturating_sum(
-        std::iter::once(before).chain(runs.iter().map(|r| through(r, at.iteration))),
-    );
+    let (neat_style, to_iteration_end) = position(runs, winner, at.iteration, at.index, before);
     let evaluations = match at.test {
         Some(_) => to_iteration_end,
         None => neat_style,
@@ -63,6 +46,50 @@ pub fn first_solution(runs: &[&RunResult], before: u64) -> Option<(usize, Solved
             to_iteration_end,
         },
     ))
+}
+
+/// The counts of `runs[winner]`'s result when it passed the success test that ends a
+/// generation (DPNV under the spec's protocol): the spec's count is every evaluation to
+/// the generation's end; the NEAT-style one, the position of the evaluation that found
+/// the winner's weights.
+pub fn generation_solution(runs: &[&RunResult], winner: usize, before: u64) -> SolutionCounts {
+    let r = runs[winner];
+    let (neat_style, to_iteration_end) =
+        position(runs, winner, r.best_iteration, r.best_index, before);
+    SolutionCounts {
+        evaluations: saturating_sum(std::iter::once(before).chain(runs.iter().map(|r| r.fevals))),
+        neat_style,
+        to_iteration_end,
+    }
+}
+
+/// The 1-based position of candidate `index` of iteration `iteration` of `runs[winner]`
+/// in the engine's order, and the evaluations to the end of that lockstep iteration.
+fn position(
+    runs: &[&RunResult],
+    winner: usize,
+    iteration: u64,
+    index: u64,
+    before: u64,
+) -> (u64, u64) {
+    // Evaluations of run `r` in iterations 0..=k (saturating: the master checks every
+    // result's accounting, but the arithmetic must not wrap whatever it is given).
+    let through =
+        |r: &RunResult, k: u64| r.fevals.min(k.saturating_mul(r.lambda).saturating_add(1));
+    let until = |r: &RunResult| match iteration {
+        0 => 0,
+        k => through(r, k - 1),
+    };
+    let earlier = saturating_sum(runs.iter().map(|r| until(r)));
+    let same_iteration_before = saturating_sum(
+        runs[..winner]
+            .iter()
+            .map(|r| through(r, iteration).saturating_sub(until(r))),
+    );
+    let neat_style = saturating_sum([before, earlier, same_iteration_before, index, 1]);
+    let to_iteration_end =
+        saturating_sum(std::iter::once(before).chain(runs.iter().map(|r| through(r, iteration))));
+    (neat_style, to_iteration_end)
 }
 
 fn saturating_sum(values: impl IntoIterator<Item = u64>) -> u64 {
@@ -87,6 +114,8 @@ mod tests {
             lambda,
             solved,
             tests: TestCounts::default(),
+            best_iteration: solved.map_or(0, |s| s.iteration),
+            best_index: solved.map_or(0, |s| s.index),
             trace: Vec::new(),
         }
     }
@@ -99,6 +128,7 @@ mod tests {
                 long_test_steps: 100_000,
                 generalization: Some(300),
                 passed: true,
+                steps: 0,
             }),
         })
     }
@@ -120,6 +150,30 @@ mod tests {
         assert_eq!(counts.neat_style, 500 + 83 + 10 + 4);
         assert_eq!(counts.evaluations, counts.neat_style);
         assert_eq!(counts.to_iteration_end, 500 + 21 + 41 + 35);
+    }
+
+    #[test]
+    fn a_generations_tested_best_counts_the_whole_generation() {
+        // Three runs of λ = 10 to their own stops; run 1's result was its candidate 6 of
+        // iteration 3; 400 evaluations came before the generation.
+        let runs = [
+            run(21, 10, None),
+            RunResult {
+                best_iteration: 3,
+                best_index: 6,
+                ..run(51, 10, None)
+            },
+            run(101, 10, None),
+        ];
+        let refs: Vec<&RunResult> = runs.iter().collect();
+        let counts = generation_solution(&refs, 1, 400);
+        assert_eq!(counts.evaluations, 400 + 21 + 51 + 101);
+        // Iterations 0–2: 21 + 21 + 21; iteration 3 before run 1: 0; then 7.
+        assert_eq!(counts.neat_style, 400 + 63 + 7);
+        assert_eq!(counts.to_iteration_end, 400 + 21 + 31 + 31);
+        // A best at the start is the generation's first evaluation of that run.
+        let start = generation_solution(&refs[..1], 0, 0);
+        assert_eq!((start.neat_style, start.evaluations), (1, 21));
     }
 
     #[test]

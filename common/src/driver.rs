@@ -13,7 +13,7 @@ use crate::exploit::{ExploitError, RunResult};
 use crate::explore::{Exploration, ExploreError, GenerationReport, Snapshot, Solution};
 use crate::genome::Genome;
 use crate::select::Individual;
-use crate::task::Task;
+use crate::task::{SuccessTest, Task, TaskError};
 
 /// A reporter could not record the run's progress (e.g. its output file failed).
 #[derive(Debug, thiserror::Error)]
@@ -79,6 +79,12 @@ pub enum DriverError {
     Exploit(#[from] ExploitError),
     #[error(transparent)]
     Report(#[from] ReportError),
+}
+
+/// The task's success test of `genome` with its own weights: what ends a generation of a
+/// run that [`RunConfig::tests_each_generation`].
+pub fn test_genome(task: &dyn Task, genome: &Genome) -> Result<Option<SuccessTest>, TaskError> {
+    task.evaluator(genome)?.success_test(&genome.weights())
 }
 
 /// How a finished run ended.
@@ -178,7 +184,7 @@ pub fn continue_in_process(
                 .collect::<Result<Vec<_>, _>>()?;
             exploration.accept(job.individual, results)?;
         }
-        let report = exploration.finish_generation()?;
+        let report = exploration.finish_generation_with(&mut |genome| test_genome(task, genome))?;
         let champion = exploration
             .champion()
             .expect("a finished generation has a population");

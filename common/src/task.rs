@@ -46,6 +46,10 @@ pub struct SuccessTest {
     /// Generalisation starts succeeded; none when the long test failed.
     pub generalization: Option<u32>,
     pub passed: bool,
+    /// Control steps the test simulated: the long test's and every generalisation
+    /// episode's (none of them counted as evaluations, so reported beside them).
+    #[serde(default)]
+    pub steps: u64,
 }
 
 /// Evaluates one genome's structure for many weight vectors, reusing its buffers.

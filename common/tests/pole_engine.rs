@@ -64,6 +64,17 @@ fn a_dpv_run_stops_at_its_first_balancing_candidate() {
         r.check_accounting(&job, SuccessRule::ZeroError).unwrap();
         assert!(r.check_accounting(&job, SuccessRule::None).is_ok() != r.solved.is_some());
     }
+    // Where a result says its best was found must lie inside the run (or be its solver).
+    for r in &results {
+        let beyond = RunResult {
+            best_iteration: r.iterations + 1,
+            ..r.clone()
+        };
+        let said = beyond
+            .check_accounting(&job, SuccessRule::ZeroError)
+            .unwrap_err();
+        assert!(said.contains("best"), "{said}");
+    }
     let solved = solved[0];
     let with_test = RunResult {
         solved: solved.solved.map(|s| Solved {
@@ -71,6 +82,7 @@ fn a_dpv_run_stops_at_its_first_balancing_candidate() {
                 long_test_steps: 100_000,
                 generalization: Some(625),
                 passed: true,
+                steps: 0,
             }),
             ..s
         }),
@@ -83,7 +95,7 @@ fn a_dpv_run_stops_at_its_first_balancing_candidate() {
 }
 
 #[test]
-fn a_dpnv_run_stops_after_the_iteration_whose_best_passes_the_success_test() {
+fn the_per_iteration_variant_stops_a_dpnv_run_after_the_iteration_whose_best_passes() {
     let config = RunConfig {
         cmaes: eant_common::config::CmaesConfig {
             max_fevals: 2_000,
@@ -91,7 +103,7 @@ fn a_dpnv_run_stops_after_the_iteration_whose_best_passes_the_success_test() {
         },
         ..RunConfig::preset(TaskName::Dpnv)
     };
-    let task = PoleTask::new(PoleKind::Dpnv, PoleSettings::default());
+    let task = PoleTask::new(PoleKind::Dpnv, every_iteration());
     let structure = self_loop(3);
     let results = runs(&task, &job(&config, structure.clone(), 8));
     assert!(results.iter().any(|r| r.solved.is_some()), "{results:?}");
@@ -231,6 +243,77 @@ fn a_pole_run_finds_the_same_solution_at_the_same_count_on_one_thread_or_two() {
     assert!(task.assess_genome(&a.genome).unwrap().solved);
 }
 
+/// The spec's DPNV protocol: runs never test; each generation, after all of its jobs, its
+/// best by Gruau fitness takes the success test once; the first that passes solves the
+/// run, counted to the end of its generation, on one thread or two alike.
+#[test]
+fn a_dpnv_generation_tests_its_best_once_and_the_first_pass_ends_the_run() {
+    let task = PoleTask::new(PoleKind::Dpnv, PoleSettings::default());
+    // Several individuals and runs per generation, so that "the generation's best" is a
+    // choice among many results.
+    let config = RunConfig {
+        seed: 3,
+        generations: 30,
+        initial_self_loop: false,
+        max_population: 5,
+        runs_per_individual: 3,
+        max_results_per_individual: 2,
+        restart_after: 0,
+        ..RunConfig::preset(TaskName::Dpnv)
+    };
+    assert!(config.tests_each_generation());
+    let initial = Genome::minimal_with(3, 1, config.output_activation).unwrap();
+    let run = |threads| {
+        let mut reporter = MemoryReporter::default();
+        let summary = run_in_process(
+            &task,
+            config.clone(),
+            initial.clone(),
+            threads,
+            &mut reporter,
+        )
+        .unwrap();
+        (summary, reporter)
+    };
+    let ((one, reporter), (two, _)) = (run(1), run(2));
+    let solution = one.solution.clone().expect("seed 3 solves DPNV");
+    assert_eq!(Some(&solution), two.solution.as_ref());
+    // One long test per generation, none inside the runs.
+    assert_eq!(one.tests.long, u64::from(one.generations));
+    assert_eq!(one.generations, solution.generation + 1);
+    for report in &reporter.generations {
+        assert_eq!(report.tests.long, 1, "generation {}", report.generation);
+    }
+    // The solution is its generation's best, and it passes the test it carries.
+    let test = solution.test.expect("a tested solution");
+    assert!(test.passed && test.generalization.is_some_and(|g| g >= 200));
+    let assessed = task.assess_genome(&solution.genome).unwrap();
+    assert!(assessed.solved);
+    assert_eq!(assessed.error, solution.error);
+    assert_eq!(assessed.generalization, test.generalization);
+    let solving = &reporter.generations[solution.generation as usize];
+    assert!(solution.error <= solving.best_error);
+    // Counted to the end of the solving generation; the NEAT-style count is where the
+    // winning weights were evaluated, within it.
+    let c = solution.counts;
+    assert_eq!(c.evaluations, solution.fevals_to_generation_end);
+    assert_eq!(solution.fevals_to_generation_end, one.fevals);
+    let before = one.fevals - solving.generation_fevals;
+    assert!(before < c.neat_style && c.neat_style <= c.to_iteration_end);
+    assert!(c.to_iteration_end <= c.evaluations);
+    // The explorer refuses to end such a generation without the test.
+    let mut exploration =
+        eant_common::explore::Exploration::new(config.clone(), initial.clone()).unwrap();
+    let jobs = exploration.jobs_for_generation().unwrap();
+    for job in &jobs {
+        exploration
+            .accept(job.individual, runs(&task, job))
+            .unwrap();
+    }
+    let said = exploration.finish_generation().unwrap_err().to_string();
+    assert!(said.contains("success test"), "{said}");
+}
+
 /// A pole task evaluated one way: `None` hides the side-by-side `errors` and success test,
 /// so a search takes the trait's one-by-one default and the task's scalar success test;
 /// `Some(kernel)` runs the lanes on that kernel.
@@ -307,11 +390,13 @@ fn side_by_side_searches_give_the_one_by_one_results_on_every_kernel() {
         (PoleKind::Dpnv, &dpnv_config, self_loop(3), 8),
     ];
     for (kind, config, genome, seed) in cases {
-        let reference = Evaluated(PoleTask::new(kind, PoleSettings::default()), None);
+        // DPNV's per-iteration variant, so that the runs make success tests too.
+        let settings = every_iteration();
+        let reference = Evaluated(PoleTask::new(kind, settings), None);
         let job = job(config, genome.clone(), seed);
         let expected = runs(&reference, &job);
         for kernel in Kernel::supported() {
-            let task = Evaluated(PoleTask::new(kind, PoleSettings::default()), Some(kernel));
+            let task = Evaluated(PoleTask::new(kind, settings), Some(kernel));
             assert_eq!(runs(&task, &job), expected, "{kind:?} on {kernel}");
         }
         if kind == PoleKind::Dpv {
@@ -359,5 +444,13 @@ fn side_by_side_errors_refuse_bad_candidates_where_a_loop_would() {
             evaluator.errors(&narrow, &mut errors),
             Err(TaskError::Network(_))
         ));
+    }
+}
+
+/// DPNV's per-iteration variant of the success test.
+fn every_iteration() -> PoleSettings {
+    PoleSettings {
+        test_each_iteration: true,
+        ..PoleSettings::default()
     }
 }

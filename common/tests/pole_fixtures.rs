@@ -139,6 +139,7 @@ fn task(kind: PoleKind, cart_friction: bool) -> PoleTask {
         PoleSettings {
             cart_friction,
             bias_input: false,
+            ..Default::default()
         },
     )
 }

@@ -139,6 +139,8 @@ async fn simulated_worker(address: String, index: usize, task: Arc<dyn Task>) ->
                         lambda: job.lambda(),
                         solved: None,
                         tests: Default::default(),
+                        best_iteration: 0,
+                        best_index: 0,
                         trace: Vec::new(),
                     })
                 })

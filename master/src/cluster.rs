@@ -7,6 +7,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use eant_common::driver::test_genome;
 use eant_common::driver::{Reporter, RunSummary};
 use eant_common::explore::Exploration;
 use eant_common::task::Task;
@@ -209,7 +210,10 @@ pub async fn run(
                 None => exploration.fail(individual)?,
             }
         }
-        let report = exploration.finish_generation()?;
+        // The success test that may end a generation is up to 725,000 control steps.
+        let report = tokio::task::block_in_place(|| {
+            exploration.finish_generation_with(&mut |genome| test_genome(task.as_ref(), genome))
+        })?;
         hub.set_summary(Summary {
             generation: report.generation,
             best_error: report.best_error,

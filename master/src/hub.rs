@@ -414,7 +414,10 @@ mod tests {
         use eant_common::exploit::{ExploitJob, ExploitSettings};
         use eant_proto::convert::result_to_wire;
 
-        let config = RunConfig::preset(TaskName::Dpv);
+        let config = RunConfig {
+            runs_per_individual: 3,
+            ..RunConfig::preset(TaskName::Dpv)
+        };
         let task: Arc<dyn Task> = Arc::new(PoleTask::new(PoleKind::Dpv, PoleSettings::default()));
         let hub = Hub::new(
             "verify".into(),
@@ -566,17 +569,35 @@ mod tests {
         let said = check_solved(evaluator.as_mut(), &[0.0; 2], 0.0, &claim(None)).unwrap_err();
         assert!(said.contains("no success rule"), "{said}");
 
-        let dpnv = PoleTask::new(PoleKind::Dpnv, PoleSettings::default());
+        // Runs claim tested solutions only under DPNV's per-iteration variant.
+        let dpnv = PoleTask::new(
+            PoleKind::Dpnv,
+            PoleSettings {
+                test_each_iteration: true,
+                ..PoleSettings::default()
+            },
+        );
         let solution = dpnv_solution();
         let truth = dpnv.assess_genome(&solution).unwrap();
         assert!(truth.solved, "{truth:?}");
-        let honest = SuccessTest {
-            long_test_steps: 100_000,
-            generalization: truth.generalization,
-            passed: true,
-        };
         let mut evaluator = dpnv.evaluator(&solution).unwrap();
         let weights = solution.weights();
+        let honest = evaluator.success_test(&weights).unwrap().unwrap();
+        assert_eq!(
+            (honest.long_test_steps, honest.generalization, honest.passed),
+            (100_000, truth.generalization, true)
+        );
+        // The long test and 625 episodes of up to 1,000 steps.
+        assert!(honest.steps > 100_000 && honest.steps <= 100_000 + 625 * 1_000);
+        let under_the_spec = PoleTask::new(PoleKind::Dpnv, PoleSettings::default());
+        let said = check_solved(
+            under_the_spec.evaluator(&solution).unwrap().as_mut(),
+            &weights,
+            truth.error,
+            &claim(Some(honest)),
+        )
+        .unwrap_err();
+        assert!(said.contains("no success rule"), "{said}");
         assert!(
             check_solved(
                 evaluator.as_mut(),

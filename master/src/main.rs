@@ -232,6 +232,9 @@ enum Command {
         /// Also write every run's record, one JSON object per line, to this file.
         #[arg(long)]
         jsonl: Option<PathBuf>,
+        /// Also write every solved run's solution genome to DIR/<seed>.json (created).
+        #[arg(long, value_name = "DIR")]
+        solutions: Option<PathBuf>,
         /// Print the summary as one JSON object.
         #[arg(long)]
         json: bool,
@@ -422,6 +425,7 @@ fn run(cli: Cli) -> Result<()> {
                 let settings = eant_common::pole::PoleSettings {
                     cart_friction,
                     bias_input,
+                    ..Default::default()
                 };
                 tools::eval_pole(&genome, kind, settings, json)?
             }
@@ -433,6 +437,7 @@ fn run(cli: Cli) -> Result<()> {
             seeds,
             threads,
             jsonl,
+            solutions,
             json,
         } => {
             let threads = threads
@@ -447,6 +452,7 @@ fn run(cli: Cli) -> Result<()> {
                 count: seeds,
                 threads,
                 jsonl,
+                solutions,
                 json,
             })?;
         }

@@ -3,7 +3,7 @@
 //! network's size, and every protocol setting a comparison needs (friction, bias input,
 //! start angle), so that no count is ever read without its protocol.
 
-use eant_common::config::RunConfig;
+use eant_common::config::{RunConfig, TaskName};
 use eant_common::driver::RunSummary;
 use eant_common::genome::Genome;
 use eant_common::pole::physics::START_ANGLE;
@@ -41,18 +41,31 @@ pub struct Outcome {
     pub cart_friction: bool,
     pub bias_input: bool,
     pub start_angle: f64,
+    /// DPNV: when the success test runs: "generation" (the spec's protocol: each
+    /// generation's best, after all of its jobs) or "iteration" (the variant that tests
+    /// every CMA-ES iteration's best inside the runs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub success_test: Option<&'static str>,
     pub runs_per_individual: usize,
     pub solved: bool,
     /// The spec's [R] count (absent when unsolved).
     pub evaluations: Option<u64>,
     pub evaluations_neat_style: Option<u64>,
     pub evaluations_to_iteration_end: Option<u64>,
+    /// Every evaluation to the end of the solving generation (the spec's DPNV count; for
+    /// DPV, the count it asks for beside the first solver's position).
+    pub evaluations_to_generation_end: Option<u64>,
     /// Every evaluation the engine made: to the end of the solving generation, or of the run.
     pub evaluations_total: u64,
     pub solved_in_generation: Option<u32>,
     pub generations: u32,
     pub long_tests: u64,
     pub generalization_tests: u64,
+    /// Control steps the success tests simulated (not evaluations).
+    pub test_steps: u64,
+    /// The solution's error (DPV: 0; DPNV: 1 / its Gruau fitness), which `eval` of the
+    /// solution genome reproduces to the bit.
+    pub solution_error: Option<f64>,
     /// DPNV: the solution's success test.
     pub long_test_steps: Option<u64>,
     pub generalization: Option<u32>,
@@ -70,16 +83,26 @@ impl Outcome {
             cart_friction: config.pole.cart_friction,
             bias_input: config.pole.bias_input,
             start_angle: START_ANGLE,
+            success_test: (config.task == TaskName::Dpnv).then_some(
+                if config.tests_each_generation() {
+                    "generation"
+                } else {
+                    "iteration"
+                },
+            ),
             runs_per_individual: config.runs_per_individual,
             solved: solution.is_some(),
             evaluations: solution.map(|s| s.counts.evaluations),
             evaluations_neat_style: solution.map(|s| s.counts.neat_style),
             evaluations_to_iteration_end: solution.map(|s| s.counts.to_iteration_end),
+            evaluations_to_generation_end: solution.map(|s| s.fevals_to_generation_end),
             evaluations_total: summary.fevals,
             solved_in_generation: solution.map(|s| s.generation),
             generations: summary.generations,
             long_tests: summary.tests.long,
             generalization_tests: summary.tests.generalization,
+            test_steps: summary.tests.steps,
+            solution_error: solution.map(|s| s.error),
             long_test_steps: test.map(|t| t.long_test_steps),
             generalization: test.and_then(|t| t.generalization),
             network: NetworkSize::of(solution.map_or(&summary.champion.genome, |s| &s.genome)),
@@ -96,12 +119,12 @@ impl Outcome {
         match self.evaluations {
             Some(evaluations) => format!(
                 "seed {}: solved in generation {} after {evaluations} evaluations \
-                 (NEAT-style {}, to the iteration's end {}, engine total {}){}; {size}",
+                 (NEAT-style {}, to the iteration's end {}, to the generation's end {}){}; {size}",
                 self.seed,
                 self.solved_in_generation.unwrap_or_default(),
                 self.evaluations_neat_style.unwrap_or_default(),
                 self.evaluations_to_iteration_end.unwrap_or_default(),
-                self.evaluations_total,
+                self.evaluations_to_generation_end.unwrap_or_default(),
                 match self.generalization {
                     Some(g) => format!(", generalisation {g}/625"),
                     None => String::new(),

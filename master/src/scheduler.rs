@@ -325,6 +325,8 @@ mod tests {
             lambda: 1,
             solved: None,
             tests: Default::default(),
+            best_iteration: 0,
+            best_index: 0,
             trace: Vec::new(),
         }]
     }

@@ -22,6 +22,8 @@ pub struct SeedsArgs {
     pub count: u64,
     pub threads: usize,
     pub jsonl: Option<PathBuf>,
+    /// Where each solved run's solution genome goes, as `<seed>.json`.
+    pub solutions: Option<PathBuf>,
     pub json: bool,
 }
 
@@ -72,12 +74,15 @@ pub struct SeedsSummary {
     pub task: &'static str,
     pub cart_friction: bool,
     pub bias_input: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub success_test: Option<&'static str>,
     pub runs: usize,
     pub solved: usize,
     /// Over the solved runs, as the published means are.
     pub evaluations: Option<Spread>,
     pub evaluations_neat_style: Option<Spread>,
     pub evaluations_total: Option<Spread>,
+    pub evaluations_to_generation_end: Option<Spread>,
     pub generalization: Option<Spread>,
     pub hidden_neurons: Option<Spread>,
     pub weights: Option<Spread>,
@@ -85,6 +90,7 @@ pub struct SeedsSummary {
     pub solved_in_generation: Option<Spread>,
     pub long_tests: u64,
     pub generalization_tests: u64,
+    pub test_steps: u64,
 }
 
 impl SeedsSummary {
@@ -98,11 +104,13 @@ impl SeedsSummary {
             task: first.map_or("", |o| o.task),
             cart_friction: first.is_some_and(|o| o.cart_friction),
             bias_input: first.is_some_and(|o| o.bias_input),
+            success_test: first.and_then(|o| o.success_test),
             runs: outcomes.len(),
             solved: solved.len(),
             evaluations: spread(&|o| o.evaluations),
             evaluations_neat_style: spread(&|o| o.evaluations_neat_style),
             evaluations_total: spread(&|o| Some(o.evaluations_total)),
+            evaluations_to_generation_end: spread(&|o| o.evaluations_to_generation_end),
             generalization: spread(&|o| o.generalization.map(u64::from)),
             hidden_neurons: spread(&|o| Some(o.network.hidden as u64)),
             weights: spread(&|o| Some(o.network.weights as u64)),
@@ -110,18 +118,24 @@ impl SeedsSummary {
             solved_in_generation: spread(&|o| o.solved_in_generation.map(u64::from)),
             long_tests: outcomes.iter().map(|o| o.long_tests).sum(),
             generalization_tests: outcomes.iter().map(|o| o.generalization_tests).sum(),
+            test_steps: outcomes.iter().map(|o| o.test_steps).sum(),
         }
     }
 
     pub fn text(&self) -> String {
         let mut lines = vec![format!(
-            "{}: solved {} of {} runs ({:.0} %); cart friction {}, bias input {}",
+            "{}: solved {} of {} runs ({:.0} %); cart friction {}, bias input {}{}",
             self.task,
             self.solved,
             self.runs,
             100.0 * self.solved as f64 / self.runs.max(1) as f64,
             if self.cart_friction { "on" } else { "off" },
             if self.bias_input { "on" } else { "off" },
+            match self.success_test {
+                Some("generation") => "; success test once per generation (the spec's protocol)",
+                Some(_) => "; success test every iteration (a variant, not the spec's protocol)",
+                None => "",
+            },
         )];
         let mut row = |name: &str, spread: &Option<Spread>| {
             if let Some(s) = spread {
@@ -130,15 +144,18 @@ impl SeedsSummary {
         };
         row("evaluations", &self.evaluations);
         row("evaluations (NEAT-style)", &self.evaluations_neat_style);
-        row("evaluations (engine total)", &self.evaluations_total);
+        row(
+            "to the generation's end",
+            &self.evaluations_to_generation_end,
+        );
         row("generalisation (of 625)", &self.generalization);
         row("solved in generation", &self.solved_in_generation);
         row("hidden neurons", &self.hidden_neurons);
         row("weights", &self.weights);
         row("recurrent jumpers", &self.recurrent_jumpers);
         lines.push(format!(
-            "  success tests              {} long, {} generalisation (not counted)",
-            self.long_tests, self.generalization_tests
+            "  success tests              {} long, {} generalisation, {} control steps (not counted)",
+            self.long_tests, self.generalization_tests, self.test_steps
         ));
         lines.join("\n")
     }
@@ -188,6 +205,9 @@ pub fn seeds(args: &SeedsArgs) -> Result<SeedsSummary> {
         ),
         None => None,
     };
+    if let Some(dir) = &args.solutions {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
     let mut outcomes = Vec::new();
     for seed in args.first..args.first + args.count {
         let config = RunConfig {
@@ -201,6 +221,11 @@ pub fn seeds(args: &SeedsArgs) -> Result<SeedsSummary> {
         let summary = continue_in_process(task.task(), exploration, args.threads, &mut Quiet)
             .with_context(|| format!("seed {seed}"))?;
         let outcome = Outcome::of(&config, &summary);
+        if let (Some(dir), Some(solution)) = (&args.solutions, &summary.solution) {
+            let path = dir.join(format!("{seed}.json"));
+            std::fs::write(&path, solution.genome.to_json())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
         tracing::info!(
             seed,
             solved = outcome.solved,

@@ -53,16 +53,31 @@ impl RunTask {
                 name: pole.name().into(),
                 cart_friction: config.pole.cart_friction,
                 bias_input: config.pole.bias_input,
+                test_each_iteration: config.pole.test_each_iteration,
                 ..Default::default()
             },
         }
     }
 
-    /// The run's first structure: the minimal one, or the one-hidden-layer network of
-    /// `initial_hidden`, with the configured output neurons.
+    /// The run's first structure: the minimal one, the one-hidden-layer network of
+    /// `initial_hidden`, or the self-loop of `initial_self_loop`, with the configured
+    /// output neurons.
     pub fn initial_genome(&self, config: &RunConfig) -> Result<Genome> {
         let task = self.task();
         let (inputs, outputs) = (task.inputs(), task.outputs());
+        if config.initial_self_loop {
+            anyhow::ensure!(
+                outputs == 1,
+                "initial_self_loop needs a task with one output; {} has {outputs}",
+                task.name()
+            );
+            anyhow::ensure!(
+                config.output_activation == eant_common::genome::Activation::Tanh,
+                "initial_self_loop's output is tanh; output_activation is {:?}",
+                config.output_activation
+            );
+            return Ok(Genome::self_loop(inputs)?);
+        }
         Ok(match config.initial_hidden {
             None => Genome::minimal_with(inputs, outputs, config.output_activation)?,
             Some(hidden) => {
@@ -108,6 +123,46 @@ mod tests {
                 ..
             }
         ));
+    }
+
+    /// The self-loop start: the one tanh output fed by every input and by itself; refused
+    /// beside a hidden layer, on the servo task and with another output activation.
+    #[test]
+    fn the_self_loop_start_has_memory_and_is_refused_where_it_cannot_be() {
+        let looped = initial("task = \"dpnv\"\ninitial_self_loop = true\n");
+        assert_eq!(looped, Genome::self_loop(3).unwrap());
+        assert!(
+            looped
+                .genes()
+                .iter()
+                .any(|g| matches!(g, Gene::Recurrent { .. }))
+        );
+        let with_bias =
+            initial("task = \"dpnv\"\ninitial_self_loop = true\n[pole]\nbias_input = true\n");
+        assert_eq!(with_bias.inputs(), 4);
+        for (toml, named) in [
+            (
+                "task = \"dpnv\"\ninitial_self_loop = true\ninitial_hidden = 2\n",
+                "initial_hidden",
+            ),
+            ("initial_self_loop = true\n", "three"),
+        ] {
+            let said = RunConfig::from_toml(toml).unwrap_err().to_string();
+            assert!(
+                said.contains("initial_self_loop") && said.contains(named),
+                "{said}"
+            );
+        }
+        let linear = RunConfig::from_toml(
+            "task = \"dpv\"\ninitial_self_loop = true\noutput_activation = \"linear\"\n",
+        )
+        .unwrap();
+        let said = RunTask::for_config(&linear)
+            .unwrap()
+            .initial_genome(&linear)
+            .unwrap_err()
+            .to_string();
+        assert!(said.contains("tanh"), "{said}");
     }
 
     /// One generation from a fixed hidden layer is CMA-ES on that topology: the champion

@@ -110,17 +110,24 @@ fn dpnv_reports_its_success_test_and_eval_reproduces_it() {
     assert_eq!(summary["long_test_steps"], 100_000);
     let generalization = summary["generalization"].as_u64().unwrap();
     assert!(generalization >= 200, "{summary}");
-    // DPNV counts to the end of the solving iteration, past the winner.
+    // The spec's protocol: one test per generation, of its best; DPNV counts to the end
+    // of the solving generation, past the winner.
+    assert_eq!(summary["success_test"], "generation");
     let evaluations = summary["evaluations"].as_u64().unwrap();
     assert_eq!(
-        summary["evaluations_to_iteration_end"].as_u64(),
+        summary["evaluations_to_generation_end"].as_u64(),
         Some(evaluations)
     );
-    assert!(summary["evaluations_neat_style"].as_u64().unwrap() <= evaluations);
+    assert_eq!(summary["evaluations_total"].as_u64(), Some(evaluations));
+    let neat_style = summary["evaluations_neat_style"].as_u64().unwrap();
+    assert!(neat_style <= summary["evaluations_to_iteration_end"].as_u64().unwrap());
+    assert!(summary["evaluations_to_iteration_end"].as_u64().unwrap() <= evaluations);
+    assert_eq!(summary["long_tests"], summary["generations"]);
     assert!(
         summary["long_tests"].as_u64().unwrap()
             >= summary["generalization_tests"].as_u64().unwrap()
     );
+    assert!(summary["test_steps"].as_u64().unwrap() >= 100_000);
     let line = String::from_utf8(printed.stdout).unwrap();
     assert!(
         line.contains(&format!("after {evaluations} evaluations")),
@@ -271,10 +278,10 @@ fn pole_commands_refuse_bad_input_naming_it() {
 
 #[test]
 fn a_killed_pole_run_resumes_to_the_same_solution_and_counts() {
-    // Seed 56 solves DPNV in generation 2, so a kill after generation 0's checkpoint
-    // usually lands before the solution; if the run got there first, the resume must
-    // still report it.
-    let config = scratch("dpnv-resume.toml", "task = \"dpnv\"\nseed = 56\n");
+    // Seed 54 solves DPNV in generation 8 (its committed record), so a kill after
+    // generation 0's checkpoint usually lands before the solution; if the run got there
+    // first, the resume must still report it.
+    let config = scratch("dpnv-resume.toml", "task = \"dpnv\"\nseed = 54\n");
     let reference = out_dir("dpnv-reference");
     ok(master(&[
         "run",
@@ -297,7 +304,7 @@ fn a_killed_pole_run_resumes_to_the_same_solution_and_counts() {
     ]));
     let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary, read_json(&reference.join("summary.json")));
-    assert_eq!(summary["solved_in_generation"], 2, "{summary}");
+    assert_eq!(summary["solved_in_generation"], 8, "{summary}");
     assert_eq!(
         std::fs::read(out.join("solution.json")).unwrap(),
         std::fs::read(reference.join("solution.json")).unwrap()

@@ -253,10 +253,14 @@ pub fn result_to_wire(r: &RunResult) -> v1::RunResult {
                 long_test_steps: t.long_test_steps,
                 generalization: t.generalization,
                 passed: t.passed,
+                steps: t.steps,
             }),
         }),
         long_tests: r.tests.long,
         generalization_tests: r.tests.generalization,
+        test_steps: r.tests.steps,
+        best_iteration: r.best_iteration,
+        best_index: r.best_index,
         trace: r
             .trace
             .iter()
@@ -289,6 +293,7 @@ pub fn result_from_wire(r: &v1::RunResult) -> Result<RunResult, WireError> {
             long_test_steps: t.long_test_steps,
             generalization: t.generalization,
             passed: t.passed,
+            steps: t.steps,
         }),
     });
     if solved.is_some() != (termination == Termination::Solved) {
@@ -329,7 +334,10 @@ pub fn result_from_wire(r: &v1::RunResult) -> Result<RunResult, WireError> {
         tests: TestCounts {
             long: r.long_tests,
             generalization: r.generalization_tests,
+            steps: r.test_steps,
         },
+        best_iteration: r.best_iteration,
+        best_index: r.best_index,
         trace: r
             .trace
             .iter()
@@ -437,6 +445,7 @@ mod tests {
                     long_test_steps: 100_000,
                     generalization: Some(251),
                     passed: true,
+                    steps: 725_000,
                 }),
             });
             let result = RunResult {
@@ -451,7 +460,10 @@ mod tests {
                 tests: TestCounts {
                     long: 9,
                     generalization: 2,
+                    steps: 1_234_567,
                 },
+                best_iteration: 700,
+                best_index: 13,
                 trace: vec![
                     TracePoint {
                         fevals: 1,
@@ -488,6 +500,9 @@ mod tests {
             long_tests: 0,
             generalization_tests: 0,
             trace: Vec::new(),
+            best_iteration: 4,
+            best_index: 9,
+            test_steps: 0,
         };
         assert!(result_from_wire(&solved).is_ok());
         let said = |r: v1::RunResult| result_from_wire(&r).unwrap_err().to_string();
@@ -518,6 +533,7 @@ mod tests {
                     long_test_steps: 512,
                     generalization: None,
                     passed: false,
+                    steps: 0,
                 }),
             }),
             ..solved.clone()

@@ -14,8 +14,11 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 /// worker would ignore and so silently optimise with other settings. 4: fitness maths
 /// from `detmath` everywhere (a version-3 worker computes tanh, sin and cos with libm,
 /// whose last bits differ). 5: `ExploitSettings.trace` and `RunResult.trace`, which a
-/// version-4 worker would ignore, so that a traced run's curve would be lost.
-pub const PROTOCOL_VERSION: u32 = 5;
+/// version-4 worker would ignore, so that a traced run's curve would be lost. 6: DPNV's
+/// success test moved from every iteration to the generation (`TaskSpec.test_each_iteration`
+/// keeps the old way as a variant): a version-5 worker would still test and stop its runs
+/// early. `RunResult` gained where its best was found (`best_iteration`, `best_index`).
+pub const PROTOCOL_VERSION: u32 = 6;
 
 #[allow(clippy::all, missing_docs)]
 pub mod v1 {

@@ -52,6 +52,7 @@ pub fn build_task(spec: &v1::TaskSpec) -> Result<Arc<dyn Task>> {
         let settings = PoleSettings {
             cart_friction: spec.cart_friction,
             bias_input: spec.bias_input,
+            test_each_iteration: spec.test_each_iteration,
         };
         Ok(Arc::new(PoleTask::new(kind, settings)))
     };
@@ -462,6 +463,7 @@ mod tests {
         let settings = |cart_friction| PoleSettings {
             cart_friction,
             bias_input: false,
+            ..Default::default()
         };
         let built = build_task(&dpnv(true)).unwrap();
         assert_eq!(

@@ -101,7 +101,10 @@ fn check_solution(initial: &Genome, snapshot: &Snapshot, s: &Solution) -> Result
     let ordered = c.neat_style <= c.to_iteration_end
         && c.to_iteration_end <= s.fevals_to_generation_end
         && s.fevals_to_generation_end <= snapshot.fevals
-        && (c.evaluations == c.neat_style || c.evaluations == c.to_iteration_end);
+        && (c.evaluations == c.neat_style
+            || c.evaluations == c.to_iteration_end
+            // A generation's tested best counts the whole generation.
+            || (s.test.is_some() && c.evaluations == s.fevals_to_generation_end));
     if !ordered {
         return Err(format!(
             "the solution's counts {c:?} (generation total {}, run total {}) are inconsistent",

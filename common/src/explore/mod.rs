@@ -7,12 +7,12 @@
 use std::collections::BTreeMap;
 
 use crate::config::{ConfigError, RunConfig};
-use crate::count::{SolutionCounts, first_solution};
+use crate::count::{SolutionCounts, first_solution, generation_solution};
 use crate::exploit::{ExploitJob, ExploitSettings, RunResult, TestCounts, TracePoint};
 use crate::genome::{Genome, GenomeError, MutationError};
 use crate::seed::{Purpose, stream};
 use crate::select::{Individual, Limits, Offspring, select};
-use crate::task::SuccessTest;
+use crate::task::{SuccessTest, TaskError};
 
 mod check;
 use check::check_snapshot;
@@ -52,6 +52,16 @@ pub enum ExploreError {
     },
     #[error("the saved state cannot be resumed: {0}")]
     BadSnapshot(String),
+    #[error("generation {generation} ends with a success test of its best, which was not given")]
+    TestNeeded { generation: u32 },
+    #[error("generation {generation}: the success test of its best: {source}")]
+    Test {
+        generation: u32,
+        #[source]
+        source: TaskError,
+    },
+    #[error("generation {generation}: the task has no success test to end it with")]
+    NoSuccessTest { generation: u32 },
 }
 
 /// The exploration's whole state between two generations: with the run's configuration
@@ -109,6 +119,9 @@ pub struct GenerationReport {
     /// A run of this generation solved the task (tasks with a success rule only).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub solved: bool,
+    /// This generation started again from the initial structure (`restart_after`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub restarted: bool,
     /// The traced runs' curves (`trace_runs`), in (job id, run) order; reporters write
     /// them on their own, so they are not part of the report's line.
     #[serde(skip)]
@@ -260,8 +273,20 @@ impl Exploration {
         id
     }
 
-    /// This generation's jobs: the initial structure in generation 0, then one child of
-    /// every individual, mutated with the generation's exploration stream.
+    /// Whether the open (or next) generation restarts from the initial structure: the
+    /// best individual is `restart_after` generations old (0: never).
+    fn restarts(&self) -> bool {
+        match (self.config.restart_after, self.population.first()) {
+            (after, Some(best)) if after > 0 && self.generation > 0 => {
+                self.generation - 1 - best.generation.min(self.generation - 1) >= after
+            }
+            _ => false,
+        }
+    }
+
+    /// This generation's jobs: the initial structure in generation 0 (and in a restart),
+    /// then one child of every individual, mutated with the generation's exploration
+    /// stream.
     pub fn jobs_for_generation(&mut self) -> Result<Vec<ExploitJob>, ExploreError> {
         if self.finished {
             return Err(ExploreError::Finished);
@@ -272,7 +297,7 @@ impl Exploration {
             });
         }
         let mut open = BTreeMap::new();
-        if self.generation == 0 {
+        if self.generation == 0 || self.restarts() {
             let id = self.take_id();
             open.insert(
                 id,
@@ -399,8 +424,25 @@ impl Exploration {
             .collect()
     }
 
-    /// Selects the next population from the current one and every accepted result.
+    /// Selects the next population from the current one and every accepted result, for a
+    /// run whose generations need no success test (see [`Self::finish_generation_with`]).
     pub fn finish_generation(&mut self) -> Result<GenerationReport, ExploreError> {
+        if self.config.tests_each_generation() {
+            return Err(ExploreError::TestNeeded {
+                generation: self.generation,
+            });
+        }
+        self.finish_generation_with(&mut |_| Ok(None))
+    }
+
+    /// [`Self::finish_generation`], where `success_test` tests the generation's best (by
+    /// the task's error, first of equals in (job id, run) order) when the run asks for it
+    /// (DPNV under the spec's protocol, [`RunConfig::tests_each_generation`]); a pass
+    /// solves the task. The test is CPU work: drivers call this off any async runtime.
+    pub fn finish_generation_with(
+        &mut self,
+        success_test: &mut dyn FnMut(&Genome) -> Result<Option<SuccessTest>, TaskError>,
+    ) -> Result<GenerationReport, ExploreError> {
         let generation = self.generation;
         let open = self.open.as_ref().ok_or(ExploreError::NoGenerationOpen)?;
         let missing = open.values().filter(|j| j.results.is_none()).count();
@@ -424,6 +466,22 @@ impl Exploration {
             .collect();
         let results: Vec<&RunResult> = runs.iter().map(|&(_, r)| r).collect();
         let first = first_solution(&results, self.fevals);
+        let mut generation_test = None;
+        if self.config.tests_each_generation()
+            && let Some(best) =
+                (0..results.len()).min_by(|&a, &b| results[a].error.total_cmp(&results[b].error))
+        {
+            let (individual, result) = runs[best];
+            let genome = open[&individual]
+                .genome
+                .with_weights(&result.weights)
+                .map_err(|source| ExploreError::Genome { individual, source })?;
+            let test = success_test(&genome)
+                .map_err(|source| ExploreError::Test { generation, source })?
+                .ok_or(ExploreError::NoSuccessTest { generation })?;
+            tests.record(&test);
+            generation_test = Some((best, genome, test));
+        }
         for (&child, job) in open {
             for r in job.results.as_ref().expect("checked above") {
                 generation_fevals += r.fevals;
@@ -472,14 +530,32 @@ impl Exploration {
                     fevals_to_generation_end: self.fevals + generation_fevals,
                 })
             }
-            None => None,
+            None => match generation_test {
+                Some((best, genome, test)) if test.passed => {
+                    let (individual, result) = runs[best];
+                    Some(Solution {
+                        generation,
+                        individual,
+                        run: result.run,
+                        genome,
+                        error: result.error,
+                        test: Some(test),
+                        counts: generation_solution(&results, best, self.fevals),
+                        fevals_to_generation_end: self.fevals + generation_fevals,
+                    })
+                }
+                _ => None,
+            },
         };
         let limits = Limits {
             max_population: self.config.max_population,
             max_results_per_individual: self.config.max_results_per_individual,
         };
         let mut next_id = self.next_id;
-        self.population = select(&self.population, &offspring, limits, &mut next_id);
+        // A restart drops the stalled population.
+        let restarted = self.restarts();
+        let kept: &[Individual] = if restarted { &[] } else { &self.population };
+        self.population = select(kept, &offspring, limits, &mut next_id);
         self.next_id = next_id;
         self.open = None;
         self.fevals += generation_fevals;
@@ -521,6 +597,7 @@ impl Exploration {
             fevals: self.fevals,
             tests,
             solved,
+            restarted,
             traces,
         })
     }
@@ -585,6 +662,69 @@ mod tests {
             assert!(report.population <= 6 && report.population >= 1);
         }
         assert_eq!(exploration.generation(), 4);
+    }
+
+    /// A search whose best has not improved for `restart_after` generations starts again
+    /// from the initial structure and drops the stalled population.
+    #[test]
+    fn a_stalled_search_restarts_from_the_initial_structure() {
+        let (task, mut exploration) = start(RunConfig {
+            restart_after: 1,
+            generations: 6,
+            ..config()
+        });
+        let initial = structure(&Genome::minimal(3, 2).unwrap());
+        let mut restarts = Vec::new();
+        while !exploration.is_finished() {
+            let generation = exploration.generation();
+            let jobs = exploration.jobs_for_generation().unwrap();
+            for job in &jobs {
+                // Every result scores alike, so no child ever beats its parent.
+                let results = job
+                    .run_all(&task, 1)
+                    .unwrap()
+                    .into_iter()
+                    .map(|r| RunResult { error: 5.0, ..r })
+                    .collect();
+                exploration.accept(job.individual, results).unwrap();
+            }
+            let report = exploration.finish_generation().unwrap();
+            if report.restarted {
+                restarts.push(generation);
+                assert_eq!(jobs.len(), 1);
+                assert_eq!(jobs[0].parent, None);
+                assert_eq!(structure(&jobs[0].genome), initial);
+                // Only the restart's own individuals survive it.
+                assert!(
+                    exploration
+                        .population()
+                        .iter()
+                        .all(|i| i.generation == generation)
+                );
+            } else if generation > 0 {
+                assert!(jobs.iter().all(|j| j.parent.is_some()));
+            }
+        }
+        // Generation 0's best is one generation old after generation 1: 2 restarts, then 4.
+        assert_eq!(restarts, vec![2, 4]);
+        // 0 never restarts: the same run, without a restart, stalls in one population.
+        let (task, mut never) = start(RunConfig {
+            restart_after: 0,
+            generations: 6,
+            ..config()
+        });
+        while !never.is_finished() {
+            for job in never.jobs_for_generation().unwrap() {
+                let results = job.run_all(&task, 1).unwrap();
+                let results = results
+                    .into_iter()
+                    .map(|r| RunResult { error: 5.0, ..r })
+                    .collect();
+                never.accept(job.individual, results).unwrap();
+            }
+            assert!(!never.finish_generation().unwrap().restarted);
+        }
+        assert_eq!(never.champion().unwrap().generation, 0);
     }
 
     #[test]

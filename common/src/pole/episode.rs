@@ -267,20 +267,27 @@ pub(super) fn success_test_with<E>(
         LONG_STEPS,
         false,
     );
+    // An episode simulates its balanced steps and the failing one, if any.
+    let simulated = |e: &Episode, max: u64| (e.balanced + 1).min(max);
+    let long_steps = simulated(&long, LONG_STEPS);
     if long.balanced < LONG_STEPS {
         return Ok(SuccessTest {
             long_test_steps: long.balanced,
             generalization: None,
             passed: false,
+            steps: long_steps,
         });
     }
-    let score = generalization(controller, inputs)?
+    let episodes = generalization(controller, inputs)?;
+    let score = episodes
         .iter()
         .filter(|e| e.balanced >= GENERALIZATION_PASS)
         .count() as u32;
+    let generalization_steps: u64 = episodes.iter().map(|e| simulated(e, GRUAU_STEPS)).sum();
     Ok(SuccessTest {
         long_test_steps: long.balanced,
         generalization: Some(score),
         passed: score >= GENERALIZATION_WIN,
+        steps: long_steps + generalization_steps,
     })
 }

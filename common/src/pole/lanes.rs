@@ -385,6 +385,7 @@ mod tests {
                 PoleSettings {
                     cart_friction: true,
                     bias_input: true,
+                    ..Default::default()
                 },
                 self_loop(4),
                 vec![-0.924, -0.7795, -3.811, 3.733, 0.296],

@@ -64,6 +64,10 @@ pub struct PoleSettings {
     pub cart_friction: bool,
     /// Append the NEAT code's constant 0.5 input.
     pub bias_input: bool,
+    /// DPNV: test the best candidate of every CMA-ES iteration (a variant, not the spec's
+    /// protocol). Off, the spec's: once per generation, after all of its jobs, the
+    /// generation's best by Gruau fitness takes the test.
+    pub test_each_iteration: bool,
 }
 
 /// Everything reported about one controller on a pole task.
@@ -109,6 +113,11 @@ impl PoleTask {
         h.u64(crate::detmath::fingerprint());
         h.u64(settings.cart_friction as u64)
             .u64(settings.bias_input as u64);
+        // Only the variant is hashed, so the spec's protocol keeps the fingerprints that
+        // were pinned before the switch existed (older workers are refused by version).
+        if settings.test_each_iteration && kind == PoleKind::Dpnv {
+            h.str("test each iteration");
+        }
         for v in [
             physics::CART_MASS,
             physics::M1,
@@ -351,7 +360,9 @@ impl Evaluator for PoleEvaluator<'_> {
     fn success_rule(&self) -> SuccessRule {
         match self.task.kind {
             PoleKind::Sp | PoleKind::Dpv => SuccessRule::ZeroError,
-            PoleKind::Dpnv => SuccessRule::Tested,
+            // Under the spec's protocol runs never test: the generation does.
+            PoleKind::Dpnv if self.task.settings.test_each_iteration => SuccessRule::Tested,
+            PoleKind::Dpnv => SuccessRule::None,
         }
     }
 
