@@ -394,7 +394,7 @@ mod tests {
         }
     }
 
-    /// A DPNV solution the engine found (seed 3 of experiments/dpnv.toml): a tanh output
+    /// A DPNV solution the engine found (seed 3 of experiments/dpnv-per-iteration.toml): a tanh output
     /// with a self-loop.
     fn dpnv_solution() -> Genome {
         Genome::from_json(
