@@ -394,8 +394,8 @@ mod tests {
         }
     }
 
-    /// A DPNV solution the engine found (seed 3 of experiments/dpnv-per-iteration.toml): a tanh output
-    /// with a self-loop.
+    /// A DPNV solution the engine found (seed 3 of experiments/dpnv-per-iteration.toml):
+    /// a tanh output with a self-loop.
     fn dpnv_solution() -> Genome {
         Genome::from_json(
             r#"{"format":"eant-genome/1","inputs":3,"outputs":1,"genes":[
