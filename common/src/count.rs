@@ -1,4 +1,4 @@
-//! Counting evaluations to a solution (pole_spec section 8.5 [R]) in the engine's
+//! Counting evaluations to a solution (docs/pole.md, section 9) in the engine's
 //! deterministic order, which is the order of a synchronous parallel engine: exploration
 //! generations one after another; within one, every run of every job advances one
 //! optimiser iteration at a time in lockstep (iteration 0 is each run's start point);

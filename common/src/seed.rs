@@ -1,5 +1,5 @@
 //! Every random stream of a run, derived from the run seed, a purpose and the ids of what
-//! it is for (design section 5). SplitMix64 mixes them into a 256-bit ChaCha8 key, so a
+//! it is for (docs/engine.md, section 5). SplitMix64 mixes them into a 256-bit ChaCha8 key, so a
 //! stream depends on nothing else: not the clock, not the thread, not the worker, not the
 //! order in which jobs ran. Nothing else in the project creates a generator.
 

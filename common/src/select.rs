@@ -1,4 +1,4 @@
-//! Selection (design section 4): the current population and every returned result, ranked
+//! Selection (docs/engine.md, section 3): the current population and every returned result, ranked
 //! by error with ties to the lower id (then the lower run), kept greedily: at most
 //! `max_population`, never two identical genomes, at most `max_results_per_individual`
 //! results of the same child. A pure function of its inputs, so the order in which

@@ -1,4 +1,4 @@
-//! The simulator port against its acceptance fixtures (vs_spec section 10): every pose and
+//! The simulator port against its acceptance fixtures (docs/servo.md, section 10): every pose and
 //! every per-pose baseline error bit for bit, and the totals exactly.
 
 use eant_common::servo::{PoseSet, ServoTask, baseline};

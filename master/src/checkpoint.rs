@@ -1,4 +1,4 @@
-//! `checkpoint.json` (design section 7): the run's whole state after a generation, so
+//! `checkpoint.json` (docs/engine.md, section 6): the run's whole state after a generation, so
 //! that `run --resume` continues bit for bit. The document carries a format tag, a
 //! version and an FNV-1a checksum of its state; it is written through a temporary file,
 //! fsynced, renamed over the old one and the directory fsynced, so a crash leaves either

@@ -1,4 +1,4 @@
-//! The master's gRPC service (design section 6): workers register, long-poll for jobs,
+//! The master's gRPC service (docs/protocol.md): workers register, long-poll for jobs,
 //! renew their leases, and complete jobs, each call checked against the shared `Hub`.
 
 use std::sync::Arc;

@@ -1,4 +1,4 @@
-//! The state the master's gRPC service and its generation loop share (design section 6):
+//! The state the master's gRPC service and its generation loop share (docs/protocol.md, sections 3–4):
 //! the registered workers, the scheduler's leases, and the verification of every result
 //! by the master's own fitness evaluation before it can reach the population.
 

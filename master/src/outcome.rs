@@ -1,5 +1,5 @@
 //! A pole run's outcome as a record (`summary.json`): whether and where it solved its
-//! task, the evaluation counts of pole_spec section 8.5, the success tests, the solving
+//! task, the evaluation counts of docs/pole.md, section 9, the success tests, the solving
 //! network's size, and every protocol setting a comparison needs (friction, bias input,
 //! start angle), so that no count is ever read without its protocol.
 

@@ -1,4 +1,4 @@
-//! A run's outputs on disk (design section 7): `config.toml`, one line of
+//! A run's outputs on disk (docs/engine.md, section 6): `config.toml`, one line of
 //! `generations.jsonl` per generation with each champion's score (servo: its error on
 //! both pose sets; pole: steps, fitness and success test), `champion.json`, and the
 //! `checkpoint.json` a resumed run continues from.

@@ -1,4 +1,4 @@
-//! The master's job book-keeping for one generation (design section 6): a queue of jobs,
+//! The master's job book-keeping for one generation (docs/protocol.md, section 3): a queue of jobs,
 //! leases held by workers until a deadline, renewal, a reaper that puts expired jobs back
 //! with attempt + 1, and idempotent completion. Pure logic with the time passed in, so
 //! that tests can drive it without a clock or a network.

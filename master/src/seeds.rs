@@ -1,5 +1,5 @@
 //! `eant-master seeds`: one configuration for many seeds, in process, and the figures
-//! a comparison with the published tables needs (pole_spec section 8.5 [R]): success rate,
+//! a comparison with the published tables needs (docs/pole.md, section 9): success rate,
 //! median, mean and range of the evaluation counts, generalisation scores, network sizes.
 
 use std::io::Write;

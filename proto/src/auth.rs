@@ -1,4 +1,4 @@
-//! The shared bearer token (design section 6): the worker sends `authorization: Bearer
+//! The shared bearer token (docs/protocol.md, section 5): the worker sends `authorization: Bearer
 //! <token>` on every call; the master compares it in constant time.
 
 use tonic::metadata::{Ascii, MetadataValue};

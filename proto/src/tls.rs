@@ -1,4 +1,4 @@
-//! TLS on the wire (design section 6): the master's certificate and key, and the CA a
+//! TLS on the wire (docs/protocol.md, section 5): the master's certificate and key, and the CA a
 //! client trusts the master with. Files are read and checked here, so a wrong path or a
 //! file that holds no PEM certificate fails at start with its name, not at the first call.
 

@@ -1,4 +1,4 @@
-//! The worker (design section 6): registers with a master, builds the task it is told to
+//! The worker (docs/protocol.md): registers with a master, builds the task it is told to
 //! and checks its fingerprint, pulls jobs, runs each job's optimisations on dedicated
 //! threads (never on the tokio runtime), heartbeats from an independent task, and
 //! completes. On shutdown it stops pulling, finishes the jobs it holds, and deregisters.
@@ -28,7 +28,7 @@ mod retry;
 
 use retry::{Backoff, is_transient};
 
-/// The largest message either side accepts (design section 6).
+/// The largest message either side accepts (docs/protocol.md, section 6).
 pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
 
 #[derive(Clone, Debug)]

@@ -1,4 +1,4 @@
-//! Exploration (design section 4) as a state machine that a driver — in process, or the
+//! Exploration (docs/engine.md, sections 1–4) as a state machine that a driver — in process, or the
 //! cluster's master — steps: `jobs_for_generation` hands out one exploitation job per new
 //! structure, `accept` takes each job's results in any order, and `finish_generation`
 //! selects the next population and reports. Results are keyed by individual id and

@@ -1,4 +1,4 @@
-//! The Common Genetic Encoding: a linear genome in prefix order (design section 2).
+//! The Common Genetic Encoding: a linear genome in prefix order (docs/genome.md).
 //!
 //! A [`Genome`] can only be built through validation, so every value of the type obeys
 //! every rule of the encoding; the derived [`Layout`] (parents, depths, subtree ends)

@@ -1,4 +1,4 @@
-//! Structural mutation (design section 3). Every operator returns a new genome that passes
+//! Structural mutation (docs/genome.md, section 4). Every operator returns a new genome that passes
 //! validation; operators that add structure give it weight 0 on the path to the rest of
 //! the network, so the child computes the same function as its parent. All randomness
 //! comes from the `Rng` passed in.

@@ -1,4 +1,4 @@
-//! The rules of the encoding (design section 2), checked in one left-to-right pass plus
+//! The rules of the encoding (docs/genome.md, section 2), checked in one left-to-right pass plus
 //! one pass over the jumpers. Each failure names the gene index and the rule.
 
 use std::collections::BTreeMap;

@@ -1,5 +1,5 @@
 //! Evaluating a genome: the reference interpreter (a right-to-left stack machine over the
-//! genes, exactly as design section 2 states it) and the compiled form used in the hot loop
+//! genes, exactly as docs/genome.md, section 3 states it) and the compiled form used in the hot loop
 //! (neurons in evaluation order, flat connection arrays, batched across many input vectors).
 //! The two are independent implementations of one semantics and are tested against each other.
 

@@ -1,4 +1,4 @@
-//! Episodes (spec section 8): read the inputs, activate the controller once, apply one
+//! Episodes (docs/pole.md, section 8): read the inputs, activate the controller once, apply one
 //! control step, test for failure. The fitness of DPV and SP is the steps balanced; DPNV's
 //! is Gruau's damping fitness; DPNV's success test is the long test and the 625
 //! generalisation starts.
@@ -7,7 +7,7 @@ use super::physics::{Physics, STANDARD_START, State};
 use crate::task::SuccessTest;
 
 /// A controller's view of the cart: which state components it reads, and whether the
-/// constant 0.5 bias input follows them (spec section 7).
+/// constant 0.5 bias input follows them (docs/pole.md, section 7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Observe {
     /// x/4.8, ẋ/2, θ₁/0.52, θ̇₁/2, θ₂/0.52, θ̇₂/2.
@@ -178,7 +178,7 @@ pub(super) fn window_sum(window: &[f64; JIGGLE_WINDOW], balanced: u64) -> f64 {
     jiggle
 }
 
-/// Gruau's fitness (spec section 8.3): 0.1·B/1000, plus 0.9·0.75/J once B > 100.
+/// Gruau's fitness (docs/pole.md, section 8.3): 0.1·B/1000, plus 0.9·0.75/J once B > 100.
 pub fn gruau_fitness(episode: &Episode) -> f64 {
     let b = episode.balanced as f64;
     if episode.balanced > JIGGLE_WINDOW as u64 {
@@ -198,7 +198,7 @@ pub const GENERALIZATION_PASS: u64 = 999;
 /// Successes of 625 a champion needs to win.
 pub const GENERALIZATION_WIN: u32 = 200;
 
-/// The 625 generalisation starts (spec section 8.4), x outermost and θ̇₁ innermost.
+/// The 625 generalisation starts (docs/pole.md, section 8.4), x outermost and θ̇₁ innermost.
 pub fn generalization_starts() -> Vec<State> {
     const K: [f64; 5] = [0.05, 0.25, 0.5, 0.75, 0.95];
     let mut starts = Vec::with_capacity(625);

@@ -55,7 +55,7 @@ impl PoleKind {
     }
 }
 
-/// The switches of spec sections 7 and 9.
+/// The switches of docs/pole.md, sections 7, 8.5 and 10.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PoleSettings {
@@ -109,6 +109,7 @@ impl PoleTask {
             _ => Vec::new(),
         };
         let mut h = Fingerprint::default();
+        // A fixed label of the task's definition: changing it changes every fingerprint.
         h.str("eant pole_spec v1").str(kind.name());
         h.u64(crate::detmath::fingerprint());
         h.u64(settings.cart_friction as u64)

@@ -43,7 +43,7 @@ pub struct Physics {
     double: bool,
     /// Coulomb friction μc·sgn(ẋ) on the cart (Shark's form); off is the NEAT code's.
     cart_friction: bool,
-    /// μp: `MU_POLE` for the double pole, 0 for the single pole (spec section 8.1).
+    /// μp: `MU_POLE` for the double pole, 0 for the single pole (docs/pole.md, section 8.1).
     mu_pole: f64,
 }
 
@@ -92,7 +92,7 @@ impl Physics {
         self.cart_friction
     }
 
-    /// The derivative of `s` under force `force`, spec section 2 operation for operation.
+    /// The derivative of `s` under force `force`, docs/pole.md section 2, operation for operation.
     #[inline]
     pub fn derivative(&self, force: f64, s: &State) -> State {
         let trig_long = sincos(s[2]);

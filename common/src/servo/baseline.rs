@@ -1,4 +1,4 @@
-//! Baseline controllers (vs_spec section 9): no movement, the Image Jacobian at the goal
+//! Baseline controllers (docs/servo.md, section 9): no movement, the Image Jacobian at the goal
 //! (the normative reference, in its closed form), and three reference variants solved
 //! through the 3×3 normal equations.
 

@@ -1,7 +1,7 @@
 //! The fitness evaluator of the hot loop. The inputs never change, so they are computed
 //! once per task; per evaluation the compiled network runs over all poses at once, and
 //! each pose is scored in the camera frame: since R' = R, the markers after the move are
-//! X_c' = X_c − m (vs_spec, "Fast evaluation"). Agrees with the normative path to 1e-9.
+//! X_c' = X_c − m (docs/servo.md, section 11). Agrees with the normative path to 1e-9.
 //!
 //! Tables are stored per quantity across poses (structure of arrays) and each marker is
 //! one straight loop over the poses, which the compiler vectorises.

@@ -230,6 +230,7 @@ impl ServoTask {
 
 fn fingerprint(set: PoseSet, margin: f64, starts: &[StartPose]) -> String {
     let mut h = Fingerprint::default();
+    // A fixed label of the task's definition: changing it changes every fingerprint.
     h.str("eant servo vs_spec v1").str(set.name());
     // The maths the fitness is computed with: a worker built with other bits is another task.
     h.u64(crate::detmath::fingerprint());

@@ -1,4 +1,4 @@
-//! The start-pose generator (vs_spec section 5): Halton candidates, accepted when all four
+//! The start-pose generator (docs/servo.md, section 5): Halton candidates, accepted when all four
 //! markers are visible. Operation order is the spec's, so poses match its fixtures bit for bit.
 
 use super::sim::{self, Mat3, Vec3};

@@ -1,4 +1,4 @@
-//! The normative simulator path (vs_spec sections 2–8): world to camera, projection,
+//! The normative simulator path (docs/servo.md, sections 2–8): world to camera, projection,
 //! visibility, the 10-D input, the move and the error with badness. Every expression keeps
 //! the spec's operation order; nothing here is reordered for speed (see `fast.rs`).
 
