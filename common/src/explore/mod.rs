@@ -512,41 +512,38 @@ impl Exploration {
             }
         }
         let jobs = open.len();
-        let solution = match first {
-            Some((winner, solved, counts)) => {
-                let (individual, result) = runs[winner];
-                let genome = open[&individual]
-                    .genome
-                    .with_weights(&result.weights)
-                    .map_err(|source| ExploreError::Genome { individual, source })?;
-                Some(Solution {
-                    generation,
-                    individual,
-                    run: result.run,
-                    genome,
-                    error: result.error,
-                    test: solved.test,
-                    counts,
-                    fevals_to_generation_end: self.fevals + generation_fevals,
-                })
-            }
-            None => match generation_test {
-                Some((best, genome, test)) if test.passed => {
-                    let (individual, result) = runs[best];
-                    Some(Solution {
-                        generation,
-                        individual,
-                        run: result.run,
-                        genome,
-                        error: result.error,
-                        test: Some(test),
-                        counts: generation_solution(&results, best, self.fevals),
-                        fevals_to_generation_end: self.fevals + generation_fevals,
-                    })
+        // The solver, its weights, its test and its counts: a run's own claim first, then
+        // the generation's tested best.
+        let solver =
+            match first {
+                Some((winner, solved, counts)) => {
+                    let (individual, result) = runs[winner];
+                    let genome = open[&individual]
+                        .genome
+                        .with_weights(&result.weights)
+                        .map_err(|source| ExploreError::Genome { individual, source })?;
+                    Some((winner, genome, solved.test, counts))
                 }
-                _ => None,
-            },
-        };
+                None => generation_test.filter(|(_, _, test)| test.passed).map(
+                    |(best, genome, test)| {
+                        let counts = generation_solution(&results, best, self.fevals);
+                        (best, genome, Some(test), counts)
+                    },
+                ),
+            };
+        let solution = solver.map(|(winner, genome, test, counts)| {
+            let (individual, result) = runs[winner];
+            Solution {
+                generation,
+                individual,
+                run: result.run,
+                genome,
+                error: result.error,
+                test,
+                counts,
+                fevals_to_generation_end: self.fevals + generation_fevals,
+            }
+        });
         let limits = Limits {
             max_population: self.config.max_population,
             max_results_per_individual: self.config.max_results_per_individual,
