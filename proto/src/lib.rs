@@ -20,6 +20,10 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 /// early. `RunResult` gained where its best was found (`best_iteration`, `best_index`).
 pub const PROTOCOL_VERSION: u32 = 6;
 
+/// The largest message either side accepts (docs/protocol.md, section 6): the master's
+/// server and every worker's client are built with it, so the limit is one number.
+pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
+
 #[allow(clippy::all, missing_docs)]
 pub mod v1 {
     tonic::include_proto!("eant.v1");

@@ -15,11 +15,11 @@ use eant_common::genome::MAX_GENES;
 use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
 use eant_common::servo::{PoseSet, ServoTask};
 use eant_common::task::Task;
-use eant_proto::PROTOCOL_VERSION;
 use eant_proto::auth::Bearer;
 use eant_proto::convert::{job_from_wire, result_to_wire};
 use eant_proto::tls::ClientTls;
 use eant_proto::v1::{self, coordinator_client::CoordinatorClient};
+use eant_proto::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
 use tokio::sync::{Semaphore, mpsc};
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Channel;
@@ -27,9 +27,6 @@ use tonic::transport::Channel;
 mod retry;
 
 use retry::{Backoff, is_transient};
-
-/// The largest message either side accepts (docs/protocol.md, section 6).
-pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
 
 #[derive(Clone, Debug)]
 pub struct WorkerOptions {
