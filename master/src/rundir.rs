@@ -33,18 +33,7 @@ impl RunLog {
         let config = RunConfig::from_toml(&config_text)
             .with_context(|| format!("{}", config_path.display()))?;
         let log_path = dir.join("generations.jsonl");
-        let log = std::fs::read_to_string(&log_path)
-            .with_context(|| format!("cannot read {}", log_path.display()))?;
-        let mut lines = Vec::new();
-        for (n, line) in log
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-        {
-            let value = serde_json::from_str(line)
-                .with_context(|| format!("{} line {}", log_path.display(), n + 1))?;
-            lines.push((n + 1, value));
-        }
+        let lines = read_jsonl(&log_path)?;
         let name = dir.file_name().map_or_else(
             || dir.display().to_string(),
             |n| n.to_string_lossy().into_owned(),
@@ -66,16 +55,9 @@ impl RunLog {
         if !one_optimisation || !path.exists() {
             return Ok(None);
         }
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
         let mut points = Vec::new();
-        for (n, line) in text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-        {
-            let at = || format!("{} line {}", path.display(), n + 1);
-            let value: serde_json::Value = serde_json::from_str(line).with_context(at)?;
+        for (n, value) in read_jsonl(&path)? {
+            let at = || format!("{} line {n}", path.display());
             let number = |key: &str| {
                 value[key]
                     .as_f64()
@@ -119,4 +101,20 @@ impl RunLog {
             PoseSet::Train => ("champion_heldout_error", fitted),
         }
     }
+}
+
+/// The JSON lines of `path` as (line number from 1, the parsed line), blank lines
+/// skipped; an error names the file and the line.
+fn read_jsonl(path: &Path) -> Result<Vec<(usize, serde_json::Value)>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(n, line)| {
+            let value = serde_json::from_str(line)
+                .with_context(|| format!("{} line {}", path.display(), n + 1))?;
+            Ok((n + 1, value))
+        })
+        .collect()
 }

@@ -278,7 +278,7 @@ impl Exploration {
     fn restarts(&self) -> bool {
         match (self.config.restart_after, self.population.first()) {
             (after, Some(best)) if after > 0 && self.generation > 0 => {
-                self.generation - 1 - best.generation.min(self.generation - 1) >= after
+                (self.generation - 1).saturating_sub(best.generation) >= after
             }
             _ => false,
         }
