@@ -11,7 +11,7 @@ mod support;
 use std::hint::black_box;
 use std::time::Instant;
 
-use eant_common::config::{RunConfig, TaskName};
+use eant_common::config::RunConfig;
 use eant_common::exploit::{ExploitJob, ExploitSettings};
 use eant_common::genome::{Activation, Genome};
 use eant_common::network::CompiledNetwork;
@@ -91,7 +91,7 @@ fn main() {
 
     // A real search: the dpv preset's first job, its three runs one after another on
     // this thread. Its episodes range from 22 steps to 100,000.
-    let config = RunConfig::preset(TaskName::Dpv);
+    let config = RunConfig::preset("dpv").unwrap();
     let minimal = Genome::minimal_with(6, 1, config.output_activation).expect("valid");
     let (mut episodes, mut seconds) = (0u64, 0.0);
     for seed in 1..=10 {

@@ -4,56 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use std::collections::{BTreeMap, BTreeSet};
+
 use crate::genome::{Activation, MutationSettings};
 use crate::optim::{CmaesSettings, EsSettings};
-use crate::pole::{PoleKind, PoleSettings};
-use crate::servo::{MAX_MARGIN, PoseSet};
-
-/// The fitness task a run evolves controllers for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TaskName {
-    /// The paper's visual servoing: 10 inputs, 3 outputs.
-    Servo3,
-    /// Single pole balancing (a smoke test).
-    Sp,
-    /// Double pole balancing with velocities.
-    Dpv,
-    /// Double pole balancing without velocities (needs memory).
-    Dpnv,
-}
-
-impl TaskName {
-    pub const ALL: [TaskName; 4] = [
-        TaskName::Servo3,
-        TaskName::Sp,
-        TaskName::Dpv,
-        TaskName::Dpnv,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            TaskName::Servo3 => "servo3",
-            TaskName::Sp => "sp",
-            TaskName::Dpv => "dpv",
-            TaskName::Dpnv => "dpnv",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Self> {
-        TaskName::ALL.into_iter().find(|t| t.name() == name)
-    }
-
-    /// The pole benchmark this names, if it names one.
-    pub fn pole(self) -> Option<PoleKind> {
-        match self {
-            TaskName::Servo3 => None,
-            TaskName::Sp => Some(PoleKind::Sp),
-            TaskName::Dpv => Some(PoleKind::Dpv),
-            TaskName::Dpnv => Some(PoleKind::Dpnv),
-        }
-    }
-}
 
 /// Why a configuration was refused; the message names the key.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -71,6 +25,9 @@ pub enum ConfigError {
         key: &'static str,
         reason: &'static str,
     },
+    /// A task's own check (its key and reason are its own words).
+    #[error("config key `{key}`: {reason}")]
+    Invalid { key: String, reason: String },
 }
 
 /// How each structure's weights are optimised.
@@ -235,17 +192,11 @@ impl EsConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
-    /// The fitness task; absent keys take this task's preset (`RunConfig::preset`).
-    pub task: TaskName,
+    /// The fitness task, by its registered name; absent keys take this task's preset
+    /// (`Registry::preset`).
+    pub task: String,
     /// Every random stream of the run is derived from this seed (see `seed.rs`).
     pub seed: u64,
-    /// The poses the fitness sums over: `test` (the paper's 937) or `train` (the spec's
-    /// 2000-pose training set). Each champion is also scored on the other set.
-    pub fitness_set: PoseSet,
-    /// Fit to a stricter objective: markers within this many mm of the chip's edge
-    /// (8/3 × 2 mm) count as lost. 0: the paper's e. Every reported error is the
-    /// paper's e, whatever the margin.
-    pub fitness_margin: f64,
     /// Exploration generations to run, counting generation 0 (which optimises the
     /// minimal structure). The paper's Figure 3 shows generations 0–9 for CMA-ES.
     pub generations: u32,
@@ -295,17 +246,27 @@ pub struct RunConfig {
     /// evaluations (its weights too), and the run writes them to `trace.jsonl` with
     /// their errors on both pose sets: one run then gives its result at every budget.
     pub trace_runs: bool,
-    /// The pole tasks' switches (ignored by the servo task).
-    pub pole: PoleSettings,
+    /// The task's own settings: its section of the file (`[servo]`, `[pole]`, ...), by
+    /// section name. Written as top-level tables; only the task's own section is allowed.
+    pub sections: BTreeMap<String, toml::Table>,
 }
 
+/// The paper's settings on the paper's task, the servo task.
 impl Default for RunConfig {
     fn default() -> Self {
+        crate::registry::Registry::builtin()
+            .preset(crate::servo::TASK_NAME)
+            .expect("the servo task is built in")
+    }
+}
+
+impl RunConfig {
+    /// The paper's engine settings (section 3.1) for `task`, with no task settings yet:
+    /// what a task's preset starts from.
+    pub fn engine_defaults(task: &str) -> Self {
         RunConfig {
-            task: TaskName::Servo3,
+            task: task.to_string(),
             seed: 1,
-            fitness_set: PoseSet::Test,
-            fitness_margin: 0.0,
             generations: 10,
             target_error: None,
             restart_after: 0,
@@ -324,7 +285,7 @@ impl Default for RunConfig {
             initial_hidden: None,
             initial_self_loop: false,
             trace_runs: false,
-            pole: PoleSettings::default(),
+            sections: BTreeMap::new(),
         }
     }
 }
@@ -363,7 +324,7 @@ fn check_at_least(
 }
 
 /// Writes `top`'s keys over `base`'s, table by table.
-fn overlay(base: &mut toml::Table, top: toml::Table) {
+pub(crate) fn overlay(base: &mut toml::Table, top: toml::Table) {
     for (key, value) in top {
         match (base.get_mut(&key), value) {
             (Some(toml::Value::Table(below)), toml::Value::Table(above)) => overlay(below, above),
@@ -375,90 +336,51 @@ fn overlay(base: &mut toml::Table, top: toml::Table) {
 }
 
 impl RunConfig {
-    /// Whether each generation ends with the success test of its best candidate (DPNV
-    /// under the spec's protocol; its per-iteration variant tests inside the runs).
-    pub fn tests_each_generation(&self) -> bool {
-        self.task == TaskName::Dpnv && !self.pole.test_each_iteration
-    }
-
-    /// A task's defaults: the paper's settings for the servo task; for the pole tasks,
-    /// tanh outputs (F = 10·y, Shark's mapping) and budgets sized for their fast
-    /// solutions (EXPERIMENTS.md), with recurrent jumpers on for DPNV, which needs memory.
-    pub fn preset(task: TaskName) -> Self {
-        let servo = RunConfig::default();
-        let pole = RunConfig {
-            task,
-            output_activation: Activation::Tanh,
-            cmaes: CmaesConfig {
-                sigma0: 1.0,
-                max_fevals: 2_000,
-                ..CmaesConfig::default()
-            },
-            ..servo.clone()
-        };
-        match task {
-            TaskName::Servo3 => servo,
-            TaskName::Sp => pole,
-            // One run per structure keeps the count to the generation's end near the
-            // first solver's (both are the spec's counts).
-            TaskName::Dpv => RunConfig {
-                runs_per_individual: 1,
-                ..pole
-            },
-            // Counted to the end of the generation whose best passes the test, small
-            // generations win: one structure, one run, from the smallest network with
-            // memory, started again whenever a generation brings no improvement.
-            TaskName::Dpnv => RunConfig {
-                generations: 300,
-                initial_self_loop: true,
-                max_population: 1,
-                runs_per_individual: 1,
-                max_results_per_individual: 1,
-                restart_after: 1,
-                mutation: MutationOperators {
-                    add_recurrent_jumper: true,
-                    ..MutationOperators::default()
-                },
-                cmaes: CmaesConfig {
-                    max_fevals: 300,
-                    ..pole.cmaes.clone()
-                },
-                ..pole
-            },
-        }
-    }
-
-    /// Parses and validates a TOML document; absent keys take their task's preset.
+    /// Parses and validates a TOML document with the built-in tasks; absent keys take
+    /// their task's preset. A build with tasks of its own uses `Registry::config_from_toml`.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         Self::from_toml_for(text, None)
     }
 
+    /// A built-in task's preset: its engine settings and default task settings.
+    pub fn preset(task: &str) -> Result<Self, crate::registry::RegistryError> {
+        crate::registry::Registry::builtin().preset(task)
+    }
+
     /// As `from_toml`, with `task` (when given) in place of the document's task.
-    pub fn from_toml_for(text: &str, task: Option<TaskName>) -> Result<Self, ConfigError> {
-        let parse = |err: toml::de::Error| ConfigError::Parse(err.to_string());
-        let mut top: toml::Table = toml::from_str(text).map_err(parse)?;
-        if let Some(task) = task {
-            top.insert("task".into(), toml::Value::String(task.name().into()));
+    pub fn from_toml_for(text: &str, task: Option<&str>) -> Result<Self, ConfigError> {
+        crate::registry::Registry::builtin().config_from_toml(text, task)
+    }
+
+    /// The config of a whole TOML table, whose tables named in `sections` are tasks'
+    /// settings; any other key must be an engine key.
+    pub(crate) fn from_table(
+        mut table: toml::Table,
+        sections: &BTreeSet<&str>,
+    ) -> Result<Self, ConfigError> {
+        if table.contains_key("sections") {
+            return Err(ConfigError::Parse("unknown field `sections`".into()));
         }
-        let task = match top.get("task") {
-            None => TaskName::Servo3,
-            Some(toml::Value::String(name)) => TaskName::from_name(name).ok_or_else(|| {
-                ConfigError::Parse(format!(
-                    "unknown task {name:?}: expected one of servo3, sp, dpv, dpnv"
-                ))
-            })?,
-            Some(other) => {
-                return Err(ConfigError::Parse(format!(
-                    "task must be a string, not {other}"
-                )));
+        let mut found = toml::Table::new();
+        for name in sections {
+            if let Some(value) = table.remove(*name) {
+                found.insert((*name).to_string(), value);
             }
-        };
-        let mut merged =
-            toml::Table::try_from(Self::preset(task)).expect("a RunConfig always serialises");
-        overlay(&mut merged, top);
-        let config: RunConfig = merged.try_into().map_err(parse)?;
-        config.validate()?;
-        Ok(config)
+        }
+        table.insert("sections".into(), toml::Value::Table(found));
+        table
+            .try_into()
+            .map_err(|err: toml::de::Error| ConfigError::Parse(err.to_string()))
+    }
+
+    /// Every key as a TOML table, the task's section a table of its own.
+    pub fn to_table(&self) -> toml::Table {
+        let mut table = toml::Table::try_from(self).expect("a RunConfig always serialises");
+        table.remove("sections");
+        for (name, section) in &self.sections {
+            table.insert(name.clone(), toml::Value::Table(section.clone()));
+        }
+        table
     }
 
     /// The keys (dotted, e.g. `cmaes.max_fevals`) whose values differ between two
@@ -494,8 +416,9 @@ impl RunConfig {
                 _ => {}
             }
         }
-        let as_value =
-            |c: &RunConfig| serde_json::to_value(c).expect("a RunConfig always serialises");
+        let as_value = |c: &RunConfig| {
+            serde_json::to_value(c.to_table()).expect("a RunConfig always serialises")
+        };
         let mut out = Vec::new();
         walk("", &as_value(self), &as_value(other), &mut out);
         out
@@ -503,32 +426,11 @@ impl RunConfig {
 
     /// The effective settings as TOML, every key written out.
     pub fn to_toml(&self) -> String {
-        toml::to_string(self).expect("a RunConfig always serialises")
+        toml::to_string(&self.to_table()).expect("a RunConfig always serialises")
     }
 
+    /// Checks the engine keys; `Registry::check` checks the task's too.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.task != TaskName::Servo3
-            && (self.fitness_margin != 0.0 || self.fitness_set != PoseSet::Test)
-        {
-            return Err(ConfigError::Unsupported {
-                key: "fitness_set",
-                reason: "fitness_set and fitness_margin choose the servo task's poses; \
-                         a pole task has none",
-            });
-        }
-        if self.task.pole().is_some() && self.output_activation == Activation::Sigmoid {
-            return Err(ConfigError::Unsupported {
-                key: "output_activation",
-                reason: "a pole task maps an output y to o = (y + 1)/2; a sigmoid's (0, 1) \
-                         could only push one way (use tanh or linear)",
-            });
-        }
-        if self.task == TaskName::Sp && self.pole.cart_friction {
-            return Err(ConfigError::Unsupported {
-                key: "pole.cart_friction",
-                reason: "the single pole (Wieland/RK4) has no cart friction in the spec",
-            });
-        }
         check_at_least("generations", self.generations.into(), 1, "[1, ∞)")?;
         if let Some(hidden) = self.initial_hidden
             && hidden > MAX_INITIAL_HIDDEN
@@ -541,12 +443,6 @@ impl RunConfig {
                 reason: "a run starts from one structure: initial_hidden or the self-loop, not both",
             });
         }
-        if self.initial_self_loop && self.task == TaskName::Servo3 {
-            return Err(ConfigError::Unsupported {
-                key: "initial_self_loop",
-                reason: "the self-loop has one output; the servo task needs three",
-            });
-        }
         if self.max_total_fevals == Some(0) {
             return Err(out_of_range("max_total_fevals", 0, "[1, ∞)"));
         }
@@ -554,13 +450,6 @@ impl RunConfig {
             && !(target.is_finite() && target >= 0.0)
         {
             return Err(out_of_range("target_error", target, "[0, ∞)"));
-        }
-        if !(0.0..MAX_MARGIN).contains(&self.fitness_margin) {
-            return Err(out_of_range(
-                "fitness_margin",
-                self.fitness_margin,
-                "[0, 0.5) mm",
-            ));
         }
         check_at_least("max_population", self.max_population as u64, 1, "[1, ∞)")?;
         let rate = self.structural_mutation_rate;
@@ -658,6 +547,8 @@ impl RunConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pole::PoleSettings;
+    use crate::servo::{PoseSet, ServoSettings};
 
     #[test]
     fn defaults_are_the_papers_and_round_trip_through_toml() {
@@ -687,11 +578,12 @@ mod tests {
         );
         assert_eq!(RunConfig::from_toml(&custom.to_toml()).unwrap(), custom);
         let beyond = RunConfig::from_toml(
-            "fitness_set = \"train\"\nfitness_margin = 0.03\n[cmaes]\nchild_sigma0 = 0.01\nfevals_per_weight = 300\n",
+            "[cmaes]\nchild_sigma0 = 0.01\nfevals_per_weight = 300\n[servo]\nfitness_set = \"train\"\nfitness_margin = 0.03\n",
         )
         .unwrap();
+        let servo = ServoSettings::of(&beyond).unwrap();
         assert_eq!(
-            (beyond.fitness_set, beyond.fitness_margin),
+            (servo.fitness_set, servo.fitness_margin),
             (PoseSet::Train, 0.03)
         );
         assert_eq!(RunConfig::from_toml(&beyond.to_toml()).unwrap(), beyond);
@@ -738,10 +630,18 @@ mod tests {
         assert!(runs.contains("runs_per_individual"), "{runs}");
         let child = refused("[cmaes]\nchild_sigma0 = 0.0\n");
         assert!(child.contains("cmaes.child_sigma0"), "{child}");
-        let margin = refused("fitness_margin = 0.5\n");
-        assert!(margin.contains("fitness_margin"), "{margin}");
-        let set = refused("fitness_set = \"validation\"\n");
+        let margin = refused("[servo]\nfitness_margin = 0.5\n");
+        assert!(margin.contains("servo.fitness_margin"), "{margin}");
+        let set = refused("[servo]\nfitness_set = \"validation\"\n");
         assert!(set.contains("validation"), "{set}");
+        // The servo task's keys live in its section.
+        let top = refused("fitness_set = \"train\"\n");
+        assert!(top.contains("fitness_set"), "{top}");
+        let servo_key = refused("[servo]\nposes = 3\n");
+        assert!(
+            servo_key.contains("`servo`") && servo_key.contains("poses"),
+            "{servo_key}"
+        );
         let sigma = refused("[es]\nsigma0 = -1.0\n");
         assert!(sigma.contains("es.sigma0"), "{sigma}");
         let crossover = refused("[mutation]\ncrossover = true\n");
@@ -770,14 +670,14 @@ mod tests {
     /// and `seeds --config experiments/<task>.toml` run the same settings.
     #[test]
     fn the_pole_preset_files_are_the_built_in_presets() {
-        for (file, task) in [("dpv", TaskName::Dpv), ("dpnv", TaskName::Dpnv)] {
+        for (file, task) in [("dpv", "dpv"), ("dpnv", "dpnv")] {
             let path = format!("{}/../experiments/{file}.toml", env!("CARGO_MANIFEST_DIR"));
             let text = std::fs::read_to_string(&path).unwrap();
             let from_file = RunConfig::from_toml(&text).unwrap();
-            assert_eq!(from_file, RunConfig::preset(task), "{path}");
+            assert_eq!(from_file, RunConfig::preset(task).unwrap(), "{path}");
         }
-        let dpnv = RunConfig::preset(TaskName::Dpnv);
-        assert!(dpnv.tests_each_generation() && dpnv.initial_self_loop);
+        let dpnv = RunConfig::preset("dpnv").unwrap();
+        assert!(dpnv.initial_self_loop && dpnv.restart_after == 1);
     }
 
     #[test]
@@ -793,27 +693,28 @@ mod tests {
     #[test]
     fn a_task_fills_absent_keys_from_its_preset_and_keeps_the_given_ones() {
         let dpnv = RunConfig::from_toml("task = \"dpnv\"\n").unwrap();
-        assert_eq!(dpnv, RunConfig::preset(TaskName::Dpnv));
+        assert_eq!(dpnv, RunConfig::preset("dpnv").unwrap());
         assert!(dpnv.mutation.add_recurrent_jumper && dpnv.mutation.add_subnetwork);
         assert_eq!(dpnv.output_activation, Activation::Tanh);
         assert_eq!((dpnv.cmaes.sigma0, dpnv.cmaes.max_fevals), (1.0, 300));
-        assert!(!dpnv.pole.cart_friction && !dpnv.pole.bias_input);
+        let pole = PoleSettings::of(&dpnv).unwrap();
+        assert!(!pole.cart_friction && !pole.bias_input);
         // A nested key keeps its table's other preset values.
         let tuned = RunConfig::from_toml(
             "task = \"dpnv\"\n[cmaes]\nmax_fevals = 500\n[pole]\ncart_friction = true\n",
         )
         .unwrap();
         assert_eq!((tuned.cmaes.max_fevals, tuned.cmaes.sigma0), (500, 1.0));
-        assert!(tuned.pole.cart_friction && tuned.mutation.add_recurrent_jumper);
+        assert!(PoleSettings::of(&tuned).unwrap().cart_friction);
+        assert!(tuned.mutation.add_recurrent_jumper);
         assert_eq!(RunConfig::from_toml(&tuned.to_toml()).unwrap(), tuned);
         // The command line's task wins over the file's, with its own preset.
-        let dpv =
-            RunConfig::from_toml_for("task = \"dpnv\"\nseed = 4\n", Some(TaskName::Dpv)).unwrap();
-        assert_eq!((dpv.task, dpv.seed), (TaskName::Dpv, 4));
+        let dpv = RunConfig::from_toml_for("task = \"dpnv\"\nseed = 4\n", Some("dpv")).unwrap();
+        assert_eq!((dpv.task.as_str(), dpv.seed), ("dpv", 4));
         assert!(!dpv.mutation.add_recurrent_jumper);
         assert_eq!(dpv.cmaes.max_fevals, 2_000);
         // The servo task's defaults are the paper's, as before.
-        assert_eq!(RunConfig::preset(TaskName::Servo3), RunConfig::default());
+        assert_eq!(RunConfig::preset("servo3").unwrap(), RunConfig::default());
         assert_eq!(
             RunConfig::from_toml("task = \"servo3\"\n").unwrap(),
             RunConfig::default()
@@ -827,9 +728,11 @@ mod tests {
             unknown.contains("cartpole") && unknown.contains("dpnv"),
             "{unknown}"
         );
-        let margin = refused("task = \"dpv\"\nfitness_margin = 0.03\n");
+        let margin = refused("task = \"dpv\"\n[servo]\nfitness_margin = 0.03\n");
         assert!(
-            margin.contains("fitness_set") && margin.contains("pole"),
+            margin.contains("[servo]")
+                && margin.contains("another task")
+                && margin.contains("[pole]"),
             "{margin}"
         );
         let pole_key = refused("task = \"dpv\"\n[pole]\nfriction = true\n");
@@ -840,8 +743,8 @@ mod tests {
         assert!(sp.contains("pole.cart_friction"), "{sp}");
         let not_a_string = refused("task = 3\n");
         assert!(not_a_string.contains("task"), "{not_a_string}");
-        for task in TaskName::ALL {
-            assert_eq!(TaskName::from_name(task.name()), Some(task));
+        for task in crate::registry::Registry::builtin().names() {
+            assert_eq!(RunConfig::preset(task).unwrap().task, task);
         }
     }
 

@@ -1,16 +1,18 @@
-//! The in-process driver: the whole EANT loop on a pool of threads, with no networking.
-//! Tests use it, and so does the master until the cluster exists. The (job, run) pairs of
-//! a generation are spread over the threads; results are put back in their slots and
-//! accepted in id order, so the run is the same whatever the number of threads.
+//! The one generation loop ([`drive`]): it owns the exploration, the reporting, the
+//! checkpoints and the end of a run, and hands each generation's jobs to a
+//! [`JobRunner`]: the [`ThreadPool`] here, or the master's cluster. In-process and
+//! cluster runs agree by construction: both are this loop, and results are accepted by
+//! individual id, whatever order they came back in.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Instant;
 
 use crate::config::RunConfig;
-use crate::exploit::TestCounts;
-use crate::exploit::{ExploitError, RunResult};
-use crate::explore::{Exploration, ExploreError, GenerationReport, Snapshot, Solution};
+use crate::exploit::{ExploitError, ExploitJob, RunResult, TestCounts};
+use crate::explore::{
+    Exploration, ExploreError, GenerationReport, Snapshot, Solution, SuccessTester,
+};
 use crate::genome::Genome;
 use crate::select::Individual;
 use crate::task::{SuccessTest, Task, TaskError};
@@ -79,12 +81,60 @@ pub enum DriverError {
     Exploit(#[from] ExploitError),
     #[error(transparent)]
     Report(#[from] ReportError),
+    #[error(transparent)]
+    Runner(#[from] RunnerError),
+}
+
+/// Why a runner could not bring a generation's jobs to their end.
+#[derive(Debug, thiserror::Error)]
+pub enum RunnerError {
+    /// A stop was asked for; the run ends after its last finished generation.
+    #[error("interrupted in generation {generation}")]
+    Interrupted { generation: u32 },
+    #[error(transparent)]
+    Exploit(#[from] ExploitError),
+    #[error("the job runner: {0}")]
+    Failed(String),
+}
+
+/// A generation's outcome: each individual's runs' results, or none for a job given up.
+pub type Outcomes = Vec<(u64, Option<Vec<RunResult>>)>;
+
+/// Each job of a generation, run to its results: where, how and in what order is the
+/// runner's business.
+pub trait JobRunner {
+    /// Runs `jobs` (of `generation`) and returns, for each individual, its runs' results,
+    /// or none when its job was given up (the individual then gets the worst fitness).
+    /// `progress` hears (jobs ended, jobs) whenever that count grows.
+    fn run_generation(
+        &mut self,
+        generation: u32,
+        jobs: Vec<ExploitJob>,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Outcomes, RunnerError>;
+
+    /// Told each generation's report once it is selected (the cluster's status reply).
+    fn generation_finished(&mut self, _report: &GenerationReport) {}
 }
 
 /// The task's success test of `genome` with its own weights: what ends a generation of a
-/// run that [`RunConfig::tests_each_generation`].
+/// task that [`Task::tests_each_generation`].
 pub fn test_genome(task: &dyn Task, genome: &Genome) -> Result<Option<SuccessTest>, TaskError> {
     task.evaluator(genome)?.success_test(&genome.weights())
+}
+
+/// Ends the open generation, with the success test of its best when the task asks for it.
+pub fn finish_generation(
+    exploration: &mut Exploration,
+    task: &dyn Task,
+) -> Result<GenerationReport, ExploreError> {
+    let mut test = |genome: &Genome| test_genome(task, genome);
+    let tester: Option<SuccessTester<'_>> = if task.tests_each_generation() {
+        Some(&mut test)
+    } else {
+        None
+    };
+    exploration.finish_generation_with(tester)
 }
 
 /// How a finished run ended.
@@ -127,64 +177,47 @@ pub fn run_in_process(
     continue_in_process(task, exploration, threads, reporter)
 }
 
-/// Runs `exploration` (new, or resumed from a snapshot) until the configuration's stop.
+/// Runs `exploration` (new, or resumed from a snapshot) on a [`ThreadPool`] until the
+/// configuration's stop.
 pub fn continue_in_process(
     task: &dyn Task,
-    mut exploration: Exploration,
+    exploration: Exploration,
     threads: usize,
+    reporter: &mut dyn Reporter,
+) -> Result<RunSummary, DriverError> {
+    drive(
+        task,
+        exploration,
+        &mut ThreadPool::new(task, threads),
+        reporter,
+    )
+}
+
+/// The generation loop: each generation's jobs through `runner`, their results accepted,
+/// the generation finished (its best tested when the task asks), reported and
+/// checkpointed, until the configuration's stop.
+pub fn drive(
+    task: &dyn Task,
+    mut exploration: Exploration,
+    runner: &mut dyn JobRunner,
     reporter: &mut dyn Reporter,
 ) -> Result<RunSummary, DriverError> {
     let started = Instant::now();
     reporter.start(exploration.config())?;
-    let runs = exploration.config().runs_per_individual;
     while !exploration.is_finished() {
         let generation = exploration.generation();
         let jobs = exploration.jobs_for_generation()?;
-        let work = jobs.len() * runs;
-        let mut slots: Vec<Option<Result<RunResult, ExploitError>>> =
-            (0..work).map(|_| None).collect();
-        let next = AtomicUsize::new(0);
-        std::thread::scope(|scope| {
-            let (sender, receiver) = mpsc::channel();
-            for _ in 0..threads.clamp(1, work.max(1)) {
-                let sender = sender.clone();
-                let (jobs, next) = (&jobs, &next);
-                scope.spawn(move || {
-                    loop {
-                        let item = next.fetch_add(1, Ordering::Relaxed);
-                        if item >= work {
-                            break;
-                        }
-                        let result = jobs[item / runs].run_one(task, (item % runs) as u32);
-                        if sender.send((item, result)).is_err() {
-                            break;
-                        }
-                    }
-                });
+        let outcomes = runner.run_generation(generation, jobs, &mut |done, total| {
+            reporter.job_done(generation, done, total)
+        })?;
+        for (individual, results) in outcomes {
+            match results {
+                Some(results) => exploration.accept(individual, results)?,
+                None => exploration.fail(individual)?,
             }
-            drop(sender);
-            let mut remaining: Vec<usize> = vec![runs; jobs.len()];
-            let mut done = 0;
-            for (item, result) in receiver {
-                slots[item] = Some(result);
-                let job = item / runs;
-                remaining[job] -= 1;
-                if remaining[job] == 0 {
-                    done += 1;
-                    reporter.job_done(generation, done, jobs.len());
-                }
-            }
-        });
-        let mut slots = slots.into_iter();
-        for job in &jobs {
-            let results = slots
-                .by_ref()
-                .take(runs)
-                .map(|slot| slot.expect("every work item was run"))
-                .collect::<Result<Vec<_>, _>>()?;
-            exploration.accept(job.individual, results)?;
         }
-        let report = exploration.finish_generation_with(&mut |genome| test_genome(task, genome))?;
+        let report = finish_generation(&mut exploration, task)?;
+        runner.generation_finished(&report);
         let champion = exploration
             .champion()
             .expect("a finished generation has a population");
@@ -192,4 +225,83 @@ pub fn continue_in_process(
         reporter.checkpoint(&exploration.snapshot()?)?;
     }
     Ok(RunSummary::of(&exploration))
+}
+
+/// Runs a generation's (job, run) pairs on threads of this process. Results are put back
+/// in their slots, so the run is the same whatever the number of threads.
+pub struct ThreadPool<'t> {
+    task: &'t dyn Task,
+    threads: usize,
+}
+
+impl<'t> ThreadPool<'t> {
+    /// A pool of `threads` threads (at least one) on `task`.
+    pub fn new(task: &'t dyn Task, threads: usize) -> Self {
+        ThreadPool {
+            task,
+            threads: threads.max(1),
+        }
+    }
+}
+
+impl JobRunner for ThreadPool<'_> {
+    fn run_generation(
+        &mut self,
+        _generation: u32,
+        jobs: Vec<ExploitJob>,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Outcomes, RunnerError> {
+        let task = self.task;
+        // Every (job, run) pair, in order: the slots results are put back in.
+        let work: Vec<(usize, u32)> = jobs
+            .iter()
+            .enumerate()
+            .flat_map(|(j, job)| (0..job.settings.runs as u32).map(move |run| (j, run)))
+            .collect();
+        let mut slots: Vec<Option<Result<RunResult, ExploitError>>> =
+            (0..work.len()).map(|_| None).collect();
+        let next = AtomicUsize::new(0);
+        std::thread::scope(|scope| {
+            let (sender, receiver) = mpsc::channel();
+            for _ in 0..self.threads.min(work.len().max(1)) {
+                let sender = sender.clone();
+                let (jobs, work, next) = (&jobs, &work, &next);
+                scope.spawn(move || {
+                    loop {
+                        let item = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&(job, run)) = work.get(item) else {
+                            break;
+                        };
+                        let result = jobs[job].run_one(task, run);
+                        if sender.send((item, result)).is_err() {
+                            break;
+                        }
+                    }
+                });
+            }
+            drop(sender);
+            let mut remaining: Vec<usize> = jobs.iter().map(|j| j.settings.runs).collect();
+            let mut done = 0;
+            for (item, result) in receiver {
+                slots[item] = Some(result);
+                let job = work[item].0;
+                remaining[job] -= 1;
+                if remaining[job] == 0 {
+                    done += 1;
+                    progress(done, jobs.len());
+                }
+            }
+        });
+        let mut slots = slots.into_iter();
+        let mut outcomes = Vec::with_capacity(jobs.len());
+        for job in &jobs {
+            let results = slots
+                .by_ref()
+                .take(job.settings.runs)
+                .map(|slot| slot.expect("every work item was run"))
+                .collect::<Result<Vec<_>, _>>()?;
+            outcomes.push((job.individual, Some(results)));
+        }
+        Ok(outcomes)
+    }
 }

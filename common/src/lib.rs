@@ -11,6 +11,7 @@ pub mod genome;
 pub mod network;
 pub mod optim;
 pub mod pole;
+pub mod registry;
 pub mod seed;
 pub mod select;
 pub mod servo;

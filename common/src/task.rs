@@ -94,6 +94,12 @@ pub trait Task: Send + Sync {
     /// An evaluator for `genome`'s structure.
     fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError>;
 
+    /// Whether each generation ends with the success test of its best candidate (DPNV
+    /// under the spec's protocol); a pass solves the task.
+    fn tests_each_generation(&self) -> bool {
+        false
+    }
+
     /// Checks that `genome` fits this task.
     fn check_shape(&self, genome: &Genome) -> Result<(), TaskError> {
         if genome.inputs() == self.inputs() && genome.outputs() == self.outputs() {
@@ -107,6 +113,46 @@ pub trait Task: Send + Sync {
             found_outputs: genome.outputs(),
         })
     }
+}
+
+/// Why a run's first structure cannot be made for its task.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    #[error("initial_self_loop needs a task with one output; {task} has {outputs}")]
+    SelfLoopOutputs { task: String, outputs: usize },
+    #[error("initial_self_loop's output is tanh; output_activation is {0:?}")]
+    SelfLoopActivation(crate::genome::Activation),
+    #[error(transparent)]
+    Genome(#[from] crate::genome::GenomeError),
+}
+
+/// A run's first structure for `task`: the minimal one, the one-hidden-layer network of
+/// `initial_hidden`, or the self-loop of `initial_self_loop`, with the configured output
+/// neurons.
+pub fn initial_genome(
+    task: &dyn Task,
+    config: &crate::config::RunConfig,
+) -> Result<Genome, StartError> {
+    use crate::genome::Activation;
+    let (inputs, outputs) = (task.inputs(), task.outputs());
+    if config.initial_self_loop {
+        if outputs != 1 {
+            return Err(StartError::SelfLoopOutputs {
+                task: task.name().to_string(),
+                outputs,
+            });
+        }
+        if config.output_activation != Activation::Tanh {
+            return Err(StartError::SelfLoopActivation(config.output_activation));
+        }
+        return Ok(Genome::self_loop(inputs)?);
+    }
+    Ok(match config.initial_hidden {
+        None => Genome::minimal_with(inputs, outputs, config.output_activation)?,
+        Some(hidden) => {
+            Genome::one_hidden_layer_with(inputs, hidden, outputs, config.output_activation)?
+        }
+    })
 }
 
 /// Refuses NaN and infinite weights before they reach a simulator.

@@ -2,7 +2,7 @@
 //! the reference interpreter says it is, the compiled evaluator agrees with it on
 //! recurrent networks, and a run's solution and counts do not depend on its threads.
 
-use eant_common::config::{RunConfig, TaskName};
+use eant_common::config::RunConfig;
 use eant_common::driver::{MemoryReporter, run_in_process};
 use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult, Solved};
 use eant_common::genome::{Activation, Gene, Genome};
@@ -37,7 +37,7 @@ fn self_loop(inputs: usize) -> Genome {
 
 #[test]
 fn a_dpv_run_stops_at_its_first_balancing_candidate() {
-    let config = RunConfig::preset(TaskName::Dpv);
+    let config = RunConfig::preset("dpv").unwrap();
     let task = PoleTask::new(PoleKind::Dpv, PoleSettings::default());
     let minimal = Genome::minimal_with(6, 1, Activation::Tanh).unwrap();
     let results = runs(&task, &job(&config, minimal.clone(), 5));
@@ -99,9 +99,9 @@ fn the_per_iteration_variant_stops_a_dpnv_run_after_the_iteration_whose_best_pas
     let config = RunConfig {
         cmaes: eant_common::config::CmaesConfig {
             max_fevals: 2_000,
-            ..RunConfig::preset(TaskName::Dpnv).cmaes
+            ..RunConfig::preset("dpnv").unwrap().cmaes
         },
-        ..RunConfig::preset(TaskName::Dpnv)
+        ..RunConfig::preset("dpnv").unwrap()
     };
     let task = PoleTask::new(PoleKind::Dpnv, every_iteration());
     let structure = self_loop(3);
@@ -211,7 +211,7 @@ fn a_pole_run_finds_the_same_solution_at_the_same_count_on_one_thread_or_two() {
     let task = PoleTask::new(PoleKind::Dpv, PoleSettings::default());
     let config = RunConfig {
         seed: 11,
-        ..RunConfig::preset(TaskName::Dpv)
+        ..RunConfig::preset("dpv").unwrap()
     };
     let initial = Genome::minimal_with(6, 1, config.output_activation).unwrap();
     let run = |threads| {
@@ -259,9 +259,9 @@ fn a_dpnv_generation_tests_its_best_once_and_the_first_pass_ends_the_run() {
         runs_per_individual: 3,
         max_results_per_individual: 2,
         restart_after: 0,
-        ..RunConfig::preset(TaskName::Dpnv)
+        ..RunConfig::preset("dpnv").unwrap()
     };
-    assert!(config.tests_each_generation());
+    assert!(task.tests_each_generation());
     let initial = Genome::minimal_with(3, 1, config.output_activation).unwrap();
     let run = |threads| {
         let mut reporter = MemoryReporter::default();
@@ -301,7 +301,7 @@ fn a_dpnv_generation_tests_its_best_once_and_the_first_pass_ends_the_run() {
     let before = one.fevals - solving.generation_fevals;
     assert!(before < c.neat_style && c.neat_style <= c.to_iteration_end);
     assert!(c.to_iteration_end <= c.evaluations);
-    // The explorer refuses to end such a generation without the test.
+    // The loop's `finish_generation` gives such a generation's best the test.
     let mut exploration =
         eant_common::explore::Exploration::new(config.clone(), initial.clone()).unwrap();
     let jobs = exploration.jobs_for_generation().unwrap();
@@ -310,8 +310,8 @@ fn a_dpnv_generation_tests_its_best_once_and_the_first_pass_ends_the_run() {
             .accept(job.individual, runs(&task, job))
             .unwrap();
     }
-    let said = exploration.finish_generation().unwrap_err().to_string();
-    assert!(said.contains("success test"), "{said}");
+    let report = eant_common::driver::finish_generation(&mut exploration, &task).unwrap();
+    assert_eq!(report.tests.long, 1, "{report:?}");
 }
 
 /// A pole task evaluated one way: `None` hides the side-by-side `errors` and success test,
@@ -372,13 +372,13 @@ impl Task for Evaluated {
 /// success tests and champion (DPNV, recurrent).
 #[test]
 fn side_by_side_searches_give_the_one_by_one_results_on_every_kernel() {
-    let dpv_config = RunConfig::preset(TaskName::Dpv);
+    let dpv_config = RunConfig::preset("dpv").unwrap();
     let dpnv_config = RunConfig {
         cmaes: eant_common::config::CmaesConfig {
             max_fevals: 600,
-            ..RunConfig::preset(TaskName::Dpnv).cmaes
+            ..RunConfig::preset("dpnv").unwrap().cmaes
         },
-        ..RunConfig::preset(TaskName::Dpnv)
+        ..RunConfig::preset("dpnv").unwrap()
     };
     let cases = [
         (

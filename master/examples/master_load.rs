@@ -99,6 +99,7 @@ async fn simulated_worker(address: String, index: usize, task: Arc<dyn Task>) ->
             worker_name: format!("sim-{index}"),
             slots: 1,
             task_fingerprint: fingerprint.clone(),
+            tasks: Vec::new(),
         })
         .await
         .expect("registers")
@@ -151,6 +152,7 @@ async fn simulated_worker(address: String, index: usize, task: Arc<dyn Task>) ->
                     job_id,
                     attempt,
                     results,
+                    failure: String::new(),
                 })
                 .await
                 .expect("complete")
@@ -177,12 +179,11 @@ fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> ser
         .enable_all()
         .build()
         .unwrap();
-    let spec = v1::TaskSpec {
-        name: task.name().into(),
-        pose_set: "test".into(),
-        margin: 0.0,
-        ..Default::default()
-    };
+    let spec = eant_proto::convert::task_to_wire(
+        &eant_common::registry::Registry::builtin(),
+        &eant_common::config::RunConfig::default(),
+    )
+    .unwrap();
     let hub = Hub::new(
         "load".into(),
         Arc::clone(&task),

@@ -1,15 +1,17 @@
-//! A run on the cluster: the gRPC server, its lease reaper, optional embedded workers on
-//! loopback, and the generation loop that drives the engine's `Exploration` through the
-//! hub. Results are merged by individual id, so the champion is the in-process one.
+//! A run on the cluster: the gRPC server, its lease reaper and optional embedded workers
+//! on loopback ([`Cluster`]), and the [`JobRunner`] that hands each generation's jobs to
+//! the hub. The generation loop is the engine's own (`driver::drive`), the same one an
+//! in-process run uses; results are merged by individual id, so the champion is the
+//! in-process one.
 
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::Arc;
-use std::time::Instant;
 
 use anyhow::{Context, Result};
-use eant_common::driver::test_genome;
-use eant_common::driver::{Reporter, RunSummary};
-use eant_common::explore::Exploration;
+use eant_common::driver::{JobRunner, Outcomes, RunnerError};
+use eant_common::exploit::ExploitJob;
+use eant_common::explore::GenerationReport;
+use eant_common::registry::Registry;
 use eant_common::task::Task;
 use eant_proto::MAX_MESSAGE_BYTES;
 use eant_proto::auth::RequireToken;
@@ -37,6 +39,8 @@ pub struct ClusterOptions {
     /// The master's certificate and key; embedded workers then reach it over a second,
     /// plaintext listener on loopback, so they need no CA.
     pub tls: Option<ServerTls>,
+    /// The tasks embedded workers can build.
+    pub registry: Registry,
 }
 
 type ServerTask = JoinHandle<Result<(), tonic::transport::Error>>;
@@ -87,170 +91,209 @@ async fn stop_signal() {
     let _ = tokio::signal::ctrl_c().await;
 }
 
-/// Runs EANT on the cluster until the configuration's stop, on a multi-threaded runtime
-/// (the reporter's blocking work runs in `block_in_place`).
-pub async fn run(
-    task: Arc<dyn Task>,
-    spec: v1::TaskSpec,
-    mut exploration: Exploration,
+/// A master's servers, lease reaper and embedded workers, from `start` to `shutdown`.
+pub struct Cluster {
+    hub: Arc<Hub>,
     options: ClusterOptions,
-    reporter: &mut dyn Reporter,
-) -> Result<RunSummary> {
-    let started = Instant::now();
-    let hub = Hub::new(
-        options.run_id.clone(),
-        Arc::clone(&task),
-        spec,
-        options.hub.clone(),
-    );
+    health: tonic_health::server::HealthReporter,
+    stop: tokio::sync::watch::Sender<bool>,
+    servers: Vec<ServerTask>,
+    reaper: JoinHandle<()>,
+    workers: Vec<JoinHandle<Result<()>>>,
+    /// SIGTERM or Ctrl-C, once asked for: the run then ends after its last finished
+    /// generation.
+    interrupted: std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>>,
+}
 
-    let listener = TcpListener::bind(options.listen)
-        .await
-        .with_context(|| format!("cannot listen on {}", options.listen))?;
-    let address = listener.local_addr()?;
-    let service = InterceptedService::new(
-        CoordinatorServer::new(CoordinatorService::new(Arc::clone(&hub)))
-            .max_decoding_message_size(MAX_MESSAGE_BYTES)
-            .max_encoding_message_size(MAX_MESSAGE_BYTES),
-        RequireToken::new(options.token.clone()),
-    );
-    // Health answers without a token (for probes); reflection is behind it, like the service.
-    let (health, health_service) = tonic_health::server::health_reporter();
-    for name in ["", "eant.v1.Coordinator"] {
-        health
-            .set_service_status(name, ServingStatus::Serving)
-            .await;
-    }
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(eant_proto::FILE_DESCRIPTOR_SET)
-        .build_v1()
-        .context("building the reflection service")?;
-    let reflection = InterceptedService::new(reflection, RequireToken::new(options.token.clone()));
-    let (stop, stopped) = tokio::sync::watch::channel(false);
-    let serve = |builder: Server, listener: TcpListener| -> ServerTask {
-        let mut stopped = stopped.clone();
-        tokio::spawn(
-            builder
-                .http2_keepalive_interval(Some(std::time::Duration::from_secs(20)))
-                .add_service(health_service.clone())
-                .add_service(reflection.clone())
-                .add_service(service.clone())
-                .serve_with_incoming_shutdown(incoming(listener), async move {
-                    let _ = stopped.wait_for(|stop| *stop).await;
-                }),
-        )
-    };
-    let public = match &options.tls {
-        Some(tls) => Server::builder()
-            .tls_config(tls.config())
-            .context("the TLS certificate and key")?,
-        None => Server::builder(),
-    };
-    let mut servers = vec![serve(public, listener)];
-    let embedded_address = if options.tls.is_some() && options.embedded_workers > 0 {
-        let internal = TcpListener::bind((Ipv4Addr::LOCALHOST, 0))
+impl Cluster {
+    /// Starts serving `task` (described to workers by `spec`) on the options' address.
+    pub async fn start(
+        task: Arc<dyn Task>,
+        spec: v1::TaskSpec,
+        options: ClusterOptions,
+    ) -> Result<Self> {
+        let hub = Hub::new(
+            options.run_id.clone(),
+            Arc::clone(&task),
+            spec,
+            options.hub.clone(),
+        );
+        let listener = TcpListener::bind(options.listen)
             .await
-            .context("cannot listen on loopback for the embedded workers")?;
-        let internal_address = internal.local_addr()?;
-        servers.push(serve(Server::builder(), internal));
-        internal_address
-    } else {
-        local_address(address)
-    };
-    tracing::info!(run_id = hub.run_id(), %address, tls = options.tls.is_some(),
-        workers = options.embedded_workers, "master listening");
-    let reaper = {
-        let hub = Arc::clone(&hub);
-        let period = options.hub.lease_ttl / 4;
-        tokio::spawn(async move {
-            loop {
-                tokio::time::sleep(period).await;
-                hub.reap();
-            }
-        })
-    };
-    let workers: Vec<_> = (0..options.embedded_workers)
-        .map(|i| {
-            let options = WorkerOptions {
-                master: format!("http://{embedded_address}"),
-                name: format!("embedded-{i}"),
-                slots: 1,
-                threads: 1,
-                token: options.token.clone(),
-                tls: None,
-            };
-            tokio::spawn(eant_worker::run(options, std::future::pending()))
-        })
-        .collect();
-
-    reporter.start(exploration.config())?;
-    let mut interrupted = std::pin::pin!(stop_signal());
-    while !exploration.is_finished() {
-        hub.start_generation(exploration.jobs_for_generation()?);
-        let generation = exploration.generation();
-        let outcomes = tokio::select! {
-            outcomes = hub.generation_outcomes(|done, total| reporter.job_done(generation, done, total)) => outcomes,
-            () = &mut interrupted => {
-                // Stop cleanly: workers learn the run is over, the server drains, and the
-                // last finished generation's outputs stay as they are.
-                tracing::warn!(run_id = hub.run_id(), generation = exploration.generation(),
-                    "stop requested: ending the run after the last finished generation");
-                hub.finish();
-                for name in ["", "eant.v1.Coordinator"] {
-                    health.set_service_status(name, ServingStatus::NotServing).await;
-                }
-                hub.wait_for_workers_to_leave(options.hub.max_wait).await;
-                reaper.abort();
-                stop_servers(&stop, servers).await?;
-                anyhow::bail!("interrupted in generation {}", exploration.generation());
-            }
+            .with_context(|| format!("cannot listen on {}", options.listen))?;
+        let address = listener.local_addr()?;
+        let service = InterceptedService::new(
+            CoordinatorServer::new(CoordinatorService::new(Arc::clone(&hub)))
+                .max_decoding_message_size(MAX_MESSAGE_BYTES)
+                .max_encoding_message_size(MAX_MESSAGE_BYTES),
+            RequireToken::new(options.token.clone()),
+        );
+        // Health answers without a token (for probes); reflection is behind it, like the
+        // service.
+        let (health, health_service) = tonic_health::server::health_reporter();
+        for name in ["", "eant.v1.Coordinator"] {
+            health
+                .set_service_status(name, ServingStatus::Serving)
+                .await;
+        }
+        let reflection = tonic_reflection::server::Builder::configure()
+            .register_encoded_file_descriptor_set(eant_proto::FILE_DESCRIPTOR_SET)
+            .build_v1()
+            .context("building the reflection service")?;
+        let reflection =
+            InterceptedService::new(reflection, RequireToken::new(options.token.clone()));
+        let (stop, stopped) = tokio::sync::watch::channel(false);
+        let serve = |builder: Server, listener: TcpListener| -> ServerTask {
+            let mut stopped = stopped.clone();
+            tokio::spawn(
+                builder
+                    .http2_keepalive_interval(Some(std::time::Duration::from_secs(20)))
+                    .add_service(health_service.clone())
+                    .add_service(reflection.clone())
+                    .add_service(service.clone())
+                    .serve_with_incoming_shutdown(incoming(listener), async move {
+                        let _ = stopped.wait_for(|stop| *stop).await;
+                    }),
+            )
         };
-        for (individual, results) in outcomes {
-            match results {
-                Some(results) => exploration.accept(individual, results)?,
-                None => exploration.fail(individual)?,
+        let public = match &options.tls {
+            Some(tls) => Server::builder()
+                .tls_config(tls.config())
+                .context("the TLS certificate and key")?,
+            None => Server::builder(),
+        };
+        let mut servers = vec![serve(public, listener)];
+        let embedded_address = if options.tls.is_some() && options.embedded_workers > 0 {
+            let internal = TcpListener::bind((Ipv4Addr::LOCALHOST, 0))
+                .await
+                .context("cannot listen on loopback for the embedded workers")?;
+            let internal_address = internal.local_addr()?;
+            servers.push(serve(Server::builder(), internal));
+            internal_address
+        } else {
+            local_address(address)
+        };
+        tracing::info!(run_id = hub.run_id(), %address, tls = options.tls.is_some(),
+            workers = options.embedded_workers, "master listening");
+        let reaper = {
+            let hub = Arc::clone(&hub);
+            let period = options.hub.lease_ttl / 4;
+            tokio::spawn(async move {
+                loop {
+                    tokio::time::sleep(period).await;
+                    hub.reap();
+                }
+            })
+        };
+        let workers: Vec<_> = (0..options.embedded_workers)
+            .map(|i| {
+                let options = WorkerOptions {
+                    master: format!("http://{embedded_address}"),
+                    name: format!("embedded-{i}"),
+                    slots: 1,
+                    threads: 1,
+                    token: options.token.clone(),
+                    tls: None,
+                    registry: options.registry.clone(),
+                };
+                tokio::spawn(eant_worker::run(options, std::future::pending()))
+            })
+            .collect();
+        Ok(Cluster {
+            hub,
+            options,
+            health,
+            stop,
+            servers,
+            reaper,
+            workers,
+            interrupted: Box::pin(stop_signal()),
+        })
+    }
+
+    /// The runner of the generation loop: it blocks the calling thread (which must not be
+    /// one of the runtime's) while the runtime serves the workers.
+    pub fn runner(&mut self, runtime: tokio::runtime::Handle) -> ClusterRunner<'_> {
+        ClusterRunner {
+            cluster: self,
+            runtime,
+        }
+    }
+
+    /// Ends the run: workers learn it is over and leave, the servers drain. After an
+    /// interrupted run, embedded workers are not waited for (they may hold jobs).
+    pub async fn shutdown(self, interrupted: bool) -> Result<()> {
+        let Cluster {
+            hub,
+            options,
+            health,
+            stop,
+            servers,
+            reaper,
+            workers,
+            ..
+        } = self;
+        hub.finish();
+        for name in ["", "eant.v1.Coordinator"] {
+            health
+                .set_service_status(name, ServingStatus::NotServing)
+                .await;
+        }
+        if interrupted {
+            hub.wait_for_workers_to_leave(options.hub.max_wait).await;
+            workers.iter().for_each(JoinHandle::abort);
+        } else {
+            hub.wait_for_workers_to_leave(options.hub.max_wait + options.hub.lease_ttl)
+                .await;
+            for worker in workers {
+                match worker.await {
+                    Ok(Ok(())) => {}
+                    Ok(Err(err)) => {
+                        tracing::warn!(error = %format!("{err:#}"), "an embedded worker failed")
+                    }
+                    Err(err) => tracing::warn!(error = %err, "an embedded worker panicked"),
+                }
             }
         }
-        // The success test that may end a generation is up to 725,000 control steps.
-        let report = tokio::task::block_in_place(|| {
-            exploration.finish_generation_with(&mut |genome| test_genome(task.as_ref(), genome))
-        })?;
-        hub.set_summary(Summary {
+        reaper.abort();
+        stop_servers(&stop, servers).await
+    }
+}
+
+/// Runs each generation's jobs on the cluster's workers, through the hub.
+pub struct ClusterRunner<'c> {
+    cluster: &'c mut Cluster,
+    runtime: tokio::runtime::Handle,
+}
+
+impl JobRunner for ClusterRunner<'_> {
+    fn run_generation(
+        &mut self,
+        generation: u32,
+        jobs: Vec<ExploitJob>,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Outcomes, RunnerError> {
+        let cluster = &mut *self.cluster;
+        let hub = Arc::clone(&cluster.hub);
+        hub.start_generation(jobs);
+        self.runtime.block_on(async {
+            tokio::select! {
+                outcomes = hub.generation_outcomes(&mut *progress) => Ok(outcomes),
+                () = &mut cluster.interrupted => {
+                    tracing::warn!(run_id = hub.run_id(), generation,
+                        "stop requested: ending the run after the last finished generation");
+                    Err(RunnerError::Interrupted { generation })
+                }
+            }
+        })
+    }
+
+    fn generation_finished(&mut self, report: &GenerationReport) {
+        self.cluster.hub.set_summary(Summary {
             generation: report.generation,
             best_error: report.best_error,
             median_error: report.median_error,
             population: report.population as u32,
         });
-        let champion = exploration
-            .champion()
-            .expect("a finished generation has a population");
-        // Scoring the champion (a pole task's success test is up to 725,000 control
-        // steps) and the checkpoint's fsync are blocking work: tell the runtime, so that
-        // leases and heartbeats keep being served meanwhile. The runtime is multi-threaded.
-        let snapshot = exploration.snapshot()?;
-        tokio::task::block_in_place(|| {
-            reporter.generation(&report, started.elapsed().as_secs_f64(), champion)?;
-            reporter.checkpoint(&snapshot)
-        })?;
     }
-    hub.finish();
-    for name in ["", "eant.v1.Coordinator"] {
-        health
-            .set_service_status(name, ServingStatus::NotServing)
-            .await;
-    }
-    hub.wait_for_workers_to_leave(options.hub.max_wait + options.hub.lease_ttl)
-        .await;
-    for worker in workers {
-        match worker.await {
-            Ok(Ok(())) => {}
-            Ok(Err(err)) => {
-                tracing::warn!(error = %format!("{err:#}"), "an embedded worker failed")
-            }
-            Err(err) => tracing::warn!(error = %err, "an embedded worker panicked"),
-        }
-    }
-    reaper.abort();
-    stop_servers(&stop, servers).await?;
-    Ok(RunSummary::of(&exploration))
 }

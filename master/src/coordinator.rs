@@ -46,6 +46,16 @@ impl Coordinator for CoordinatorService {
                 r.protocol_version
             )));
         }
+        if !r.tasks.is_empty() && !r.tasks.contains(&hub.spec.name) {
+            tracing::warn!(run_id = %hub.run_id, name = %r.worker_name, task = %hub.spec.name,
+                worker_tasks = ?r.tasks, "worker refused: it lacks the run's task");
+            return Err(Status::failed_precondition(format!(
+                "this run's task is {:?}, which the worker's build does not have (it has {}); \
+                 start a worker built with that task, such as the task's own worker binary",
+                hub.spec.name,
+                r.tasks.join(", ")
+            )));
+        }
         if !r.task_fingerprint.is_empty() {
             hub.check_fingerprint(&r.task_fingerprint)?;
         }
@@ -175,14 +185,21 @@ impl Coordinator for CoordinatorService {
             }
         }
         .ok_or_else(|| Status::internal("a current job has no entry"))?;
-        // Verification evaluates the task: CPU work, off the runtime.
-        let verifier = Arc::clone(&hub);
-        let results = r.results;
-        let job_for_check = job.clone();
-        let verdict =
+        let verdict = if !r.failure.is_empty() {
+            // The worker could not run the job: run it again, elsewhere if need be.
+            Err(format!(
+                "the worker failed the job: {}",
+                truncate(&r.failure, MAX_NAME_BYTES * 4)
+            ))
+        } else {
+            // Verification evaluates the task: CPU work, off the runtime.
+            let verifier = Arc::clone(&hub);
+            let results = r.results;
+            let job_for_check = job.clone();
             tokio::task::spawn_blocking(move || verifier.verify(&job_for_check, &results))
                 .await
-                .map_err(|e| Status::internal(format!("verification failed to run: {e}")))?;
+                .map_err(|e| Status::internal(format!("verification failed to run: {e}")))?
+        };
         let mut state = hub.lock();
         if state
             .scheduler
@@ -277,4 +294,14 @@ impl Coordinator for CoordinatorService {
             finished: state.finished,
         }))
     }
+}
+
+/// At most `max` bytes of `text`, cut at a character boundary: a worker's words go into
+/// the master's log, and a faulty one must not flood it.
+fn truncate(text: &str, max: usize) -> &str {
+    let mut end = text.len().min(max);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    &text[..end]
 }

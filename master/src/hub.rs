@@ -410,13 +410,13 @@ mod tests {
 
     #[test]
     fn verification_refuses_results_whose_accounting_or_solution_is_wrong() {
-        use eant_common::config::{RunConfig, TaskName};
+        use eant_common::config::RunConfig;
         use eant_common::exploit::{ExploitJob, ExploitSettings};
         use eant_proto::convert::result_to_wire;
 
         let config = RunConfig {
             runs_per_individual: 3,
-            ..RunConfig::preset(TaskName::Dpv)
+            ..RunConfig::preset("dpv").unwrap()
         };
         let task: Arc<dyn Task> = Arc::new(PoleTask::new(PoleKind::Dpv, PoleSettings::default()));
         let hub = Hub::new(

@@ -4,10 +4,10 @@
 //! `eant-master` binary is a thin front; benchmarks and embedders use these directly.
 
 pub mod checkpoint;
+pub mod cli;
 pub mod cluster;
 pub mod coordinator;
 pub mod hub;
-pub mod outcome;
 pub mod plot;
 pub mod reporter;
 pub mod run;
@@ -16,5 +16,4 @@ pub mod scheduler;
 pub mod seeds;
 pub mod status;
 pub mod table;
-pub mod task;
 pub mod tools;

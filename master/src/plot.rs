@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use eant_common::config::Strategy;
-use eant_common::servo::{PoseSet, ServoTask, baseline};
+use eant_common::registry::Registry;
+use eant_common::servo::{PoseSet, reference_lines};
 use plotters::prelude::*;
 
 use crate::rundir::RunLog;
@@ -44,9 +45,9 @@ fn method_label(run: &RunLog) -> String {
 /// A run directory's curve, labelled by its method and the directory's name. Against
 /// evaluations, a traced run of one optimisation (one generation of one run, whose
 /// evaluations are the run's) is drawn from its `trace.jsonl`, every budget a point.
-pub fn read_run(dir: &Path, x_axis: XAxis) -> Result<Curve> {
-    let run = RunLog::read(dir)?;
-    let fitted = match run.config.fitness_set {
+pub fn read_run(registry: &Registry, dir: &Path, x_axis: XAxis) -> Result<Curve> {
+    let run = RunLog::read(registry, dir)?;
+    let fitted = match run.servo.fitness_set {
         PoseSet::Test => "",
         PoseSet::Train => ", fitted on 2000 poses",
     };
@@ -95,20 +96,6 @@ fn generation_points(run: &RunLog, x_axis: XAxis) -> Result<Vec<(f64, f64)>> {
         }
     }
     Ok(points)
-}
-
-/// The reference controllers' errors on the fitness poses: (label, e).
-pub fn reference_lines() -> Vec<(String, f64)> {
-    let task = ServoTask::new(PoseSet::Test);
-    let ys = *task.y_star();
-    let no_move = task.evaluate_normative(baseline::no_move).error;
-    let jacobian = task
-        .evaluate_normative(|o| baseline::jacobian(o, &ys))
-        .error;
-    vec![
-        (format!("no movement ({no_move:.2})"), no_move),
-        (format!("Image Jacobian ({jacobian:.2})"), jacobian),
-    ]
 }
 
 const PALETTE: [RGBColor; 6] = [
@@ -248,10 +235,16 @@ fn evaluations_label(n: f64) -> String {
 }
 
 /// `eant-master plot DIR… --out FIG.svg [--log] [--x generations|evaluations]`.
-pub fn plot(dirs: &[PathBuf], out: &Path, log_scale: bool, x_axis: XAxis) -> Result<()> {
+pub fn plot(
+    registry: &Registry,
+    dirs: &[PathBuf],
+    out: &Path,
+    log_scale: bool,
+    x_axis: XAxis,
+) -> Result<()> {
     let curves = dirs
         .iter()
-        .map(|d| read_run(d, x_axis))
+        .map(|d| read_run(registry, d, x_axis))
         .collect::<Result<Vec<_>>>()?;
     render(&curves, &reference_lines(), out, log_scale, x_axis)?;
     println!("{}: {} curves", out.display(), curves.len());

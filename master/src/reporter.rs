@@ -1,7 +1,7 @@
 //! A run's outputs on disk (docs/engine.md, section 6): `config.toml`, one line of
-//! `generations.jsonl` per generation with each champion's score (servo: its error on
-//! both pose sets; pole: steps, fitness and success test), `champion.json`, and the
-//! `checkpoint.json` a resumed run continues from.
+//! `generations.jsonl` per generation with the fields its task's report adds for the
+//! champion (servo: its error on both pose sets; pole: steps, fitness and success test),
+//! `champion.json`, and the `checkpoint.json` a resumed run continues from.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -10,35 +10,10 @@ use anyhow::{Context, Result, bail};
 use eant_common::config::RunConfig;
 use eant_common::driver::{ReportError, Reporter};
 use eant_common::explore::{GenerationReport, Snapshot};
-use eant_common::pole::PoleTask;
+use eant_common::registry::TaskReport;
 use eant_common::select::Individual;
-use eant_common::servo::ServoTask;
 
 use crate::checkpoint::{self, Checkpoint};
-
-/// How each generation's champion is scored for the log.
-pub enum Scoring {
-    Servo {
-        /// The fitness poses scored as the paper does (no margin): each champion's e.
-        fitted: Box<ServoTask>,
-        /// The pose set the run is not fitted to: each champion's generalisation.
-        heldout: Box<ServoTask>,
-    },
-    /// The pole task's normative assessment (the reference interpreter).
-    Pole(PoleTask),
-}
-
-impl Scoring {
-    pub fn for_config(config: &RunConfig) -> Self {
-        match config.task.pole() {
-            None => Scoring::Servo {
-                fitted: Box::new(ServoTask::new(config.fitness_set)),
-                heldout: Box::new(ServoTask::new(config.fitness_set.held_out())),
-            },
-            Some(kind) => Scoring::Pole(PoleTask::new(kind, config.pole)),
-        }
-    }
-}
 
 /// Writes a run's outputs to a directory, and its progress to the terminal and the log.
 pub struct FileReporter {
@@ -47,9 +22,7 @@ pub struct FileReporter {
     progress: bool,
     run_id: String,
     task_fingerprint: String,
-    scoring: Scoring,
-    /// Servo: the last champion's e on the fitness and the held-out poses.
-    pub(crate) last: Option<(f64, f64)>,
+    report: Box<dyn TaskReport>,
     /// The effective configuration, once the run has started.
     config: Option<RunConfig>,
     /// Every line of `generations.jsonl`, for the checkpoint.
@@ -66,7 +39,7 @@ impl FileReporter {
         overwrite: bool,
         run_id: String,
         fingerprint: String,
-        scoring: Scoring,
+        report: Box<dyn TaskReport>,
     ) -> Result<Self> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
@@ -97,14 +70,14 @@ impl FileReporter {
             generations,
             run_id,
             fingerprint,
-            scoring,
+            report,
         ))
     }
 
     /// Takes over a checkpointed run's directory: `generations.jsonl` and `champion.json`
     /// are put back as they were at the checkpoint (a crash may have left a generation's
     /// line past it), then the run appends to them.
-    pub fn resume(dir: &Path, saved: &Checkpoint, scoring: Scoring) -> Result<Self> {
+    pub fn resume(dir: &Path, saved: &Checkpoint, report: Box<dyn TaskReport>) -> Result<Self> {
         let log = dir.join("generations.jsonl");
         let lines: String = saved
             .history
@@ -128,17 +101,11 @@ impl FileReporter {
             generations,
             saved.run_id.clone(),
             saved.task_fingerprint.clone(),
-            scoring,
+            report,
         );
         reporter.history = saved.history.clone();
         reporter.wall_offset = saved.wall_seconds;
         reporter.wall_seconds = saved.wall_seconds;
-        reporter.last = saved.history.last().and_then(|line| {
-            Some((
-                line.get("champion_error")?.as_f64()?,
-                line.get("champion_heldout_error")?.as_f64()?,
-            ))
-        });
         Ok(reporter)
     }
 
@@ -147,7 +114,7 @@ impl FileReporter {
         generations: std::fs::File,
         run_id: String,
         task_fingerprint: String,
-        scoring: Scoring,
+        report: Box<dyn TaskReport>,
     ) -> Self {
         FileReporter {
             dir: dir.to_path_buf(),
@@ -155,8 +122,7 @@ impl FileReporter {
             progress: std::io::stderr().is_terminal(),
             run_id,
             task_fingerprint,
-            scoring,
-            last: None,
+            report,
             config: None,
             history: Vec::new(),
             wall_offset: 0.0,
@@ -164,36 +130,13 @@ impl FileReporter {
         }
     }
 
-    /// Where a run's outputs are, and how its champion generalises, for the person who
-    /// started it.
-    pub(crate) fn summary(&self, figure: bool) -> String {
-        let mut text = format!(
-            "results in {}: config.toml, generations.jsonl, champion.json, checkpoint.json{}",
-            self.dir.display(),
-            if figure { ", fitness.svg" } else { "" }
-        );
-        if let (
-            Some((error, heldout)),
-            Scoring::Servo {
-                fitted,
-                heldout: other,
-            },
-        ) = (self.last, &self.scoring)
-        {
-            let test_poses = fitted.starts().len() as f64;
-            let heldout_poses = other.starts().len() as f64;
-            text = format!(
-                "champion: e = {error:.2} on the {test_poses} fitness poses ({:.3} a pose), \
-                 {heldout:.2} on the {heldout_poses} held-out poses ({:.3} a pose)\n{text}",
-                error / test_poses,
-                heldout / heldout_poses,
-            );
-        }
-        text
+    /// The task's report, for the run's end.
+    pub(crate) fn task_report(&self) -> &dyn TaskReport {
+        self.report.as_ref()
     }
 
     /// Appends the generation's traced runs to `trace.jsonl`: a line per point, with
-    /// the run's objective and, for the servo task, the point's e on both pose sets.
+    /// the run's objective and what the task's report adds (servo: e on both pose sets).
     fn write_traces(&self, report: &GenerationReport) -> Result<(), ReportError> {
         if report.traces.is_empty() {
             return Ok(());
@@ -213,14 +156,12 @@ impl FileReporter {
                     "fevals": point.fevals,
                     "objective": point.error,
                 });
-                if let Scoring::Servo { fitted, heldout } = &self.scoring {
-                    let score = |task: &ServoTask| {
-                        task.evaluate_genome(&genome)
-                            .map(|eval| eval.error)
-                            .map_err(|e| report_error(&path, e))
-                    };
-                    line["error"] = serde_json::json!(score(fitted)?);
-                    line["heldout_error"] = serde_json::json!(score(heldout)?);
+                let fields = self
+                    .report
+                    .trace_point(&genome)
+                    .map_err(|e| report_error(&path, e))?;
+                for (key, value) in fields {
+                    line[key] = value;
                 }
                 line["weights"] = serde_json::json!(point.weights);
                 text.push_str(&format!("{line}\n"));
@@ -310,44 +251,13 @@ impl Reporter for FileReporter {
         let wall_seconds = self.wall_offset + wall_seconds;
         self.wall_seconds = wall_seconds;
         let mut line = serde_json::to_value(report).map_err(|e| ReportError(e.to_string()))?;
-        match &self.scoring {
-            Scoring::Servo { fitted, heldout } => {
-                let score = |task: &ServoTask, poses: &str| {
-                    task.evaluate_genome(&champion.genome)
-                        .map(|eval| eval.error)
-                        .map_err(|e| ReportError(format!("the champion on the {poses} poses: {e}")))
-                };
-                // With a margin, best_error is the stricter objective; champion_error is e.
-                let error = score(fitted, "fitness")?;
-                let heldout = score(heldout, "held-out")?;
-                self.last = Some((error, heldout));
-                line["champion_error"] = serde_json::json!(error);
-                line["champion_heldout_error"] = serde_json::json!(heldout);
-            }
-            Scoring::Pole(task) => {
-                let a = task
-                    .assess_genome(&champion.genome)
-                    .map_err(|e| ReportError(format!("assessing the champion: {e}")))?;
-                line["champion_steps"] = serde_json::json!(a.steps);
-                line["champion_fitness"] = serde_json::json!(a.fitness);
-                line["champion_solved"] = serde_json::json!(a.solved);
-                if let Some(score) = a.generalization {
-                    line["champion_generalization"] = serde_json::json!(score);
-                }
-                tracing::info!(
-                    run_id = self.run_id,
-                    generation = report.generation,
-                    champion_steps = a.steps,
-                    champion_fitness = a.fitness,
-                    champion_solved = a.solved,
-                    champion_long_test_steps = a.long_test_steps,
-                    champion_generalization = a.generalization,
-                    solved = report.solved,
-                    long_tests = report.tests.long,
-                    generalization_tests = report.tests.generalization,
-                    "pole champion"
-                );
-            }
+        let fields = self
+            .report
+            .champion(&champion.genome)
+            .map_err(|e| ReportError(format!("scoring the champion: {e}")))?;
+        let champion_fields = serde_json::Value::Object(fields.clone());
+        for (key, value) in fields {
+            line[key] = value;
         }
         self.write_traces(report)?;
         line["wall_seconds"] = serde_json::json!((wall_seconds * 1000.0).round() / 1000.0);
@@ -371,8 +281,8 @@ impl Reporter for FileReporter {
             jobs = report.jobs,
             generation_fevals = report.generation_fevals,
             fevals = report.fevals,
-            champion_error = self.last.map(|l| l.0),
-            champion_heldout_error = self.last.map(|l| l.1),
+            champion = %champion_fields,
+            solved = report.solved,
             wall_seconds,
             "generation finished"
         );

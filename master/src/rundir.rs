@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use eant_common::config::RunConfig;
-use eant_common::servo::PoseSet;
+use eant_common::registry::Registry;
+use eant_common::servo::{PoseSet, ServoSettings};
 
 /// One point of a traced run: its evaluations, and e on the 937 test poses and on the
 /// 2000 training poses.
@@ -20,18 +21,24 @@ pub struct RunLog {
     /// The directory's name, for legends and table rows.
     pub name: String,
     pub config: RunConfig,
+    /// The servo task's settings (its defaults for a run on another task): which pose
+    /// set the run was fitted to.
+    pub servo: ServoSettings,
     pub log_path: PathBuf,
     /// (line number from 1, the parsed line), blank lines skipped.
     pub lines: Vec<(usize, serde_json::Value)>,
 }
 
 impl RunLog {
-    pub fn read(dir: &Path) -> Result<Self> {
+    /// Reads `dir`, whose settings name a task of `registry`.
+    pub fn read(registry: &Registry, dir: &Path) -> Result<Self> {
         let config_path = dir.join("config.toml");
         let config_text = std::fs::read_to_string(&config_path)
             .with_context(|| format!("{} is not a run directory", dir.display()))?;
-        let config = RunConfig::from_toml(&config_text)
+        let config = registry
+            .config_from_toml(&config_text, None)
             .with_context(|| format!("{}", config_path.display()))?;
+        let servo = ServoSettings::of(&config).unwrap_or_default();
         let log_path = dir.join("generations.jsonl");
         let lines = read_jsonl(&log_path)?;
         let name = dir.file_name().map_or_else(
@@ -41,6 +48,7 @@ impl RunLog {
         Ok(RunLog {
             name,
             config,
+            servo,
             log_path,
             lines,
         })
@@ -65,7 +73,7 @@ impl RunLog {
                     .with_context(|| format!("{}: no finite, non-negative {key}", at()))
             };
             let (fitted, heldout) = (number("error")?, number("heldout_error")?);
-            let (test_error, train_error) = match self.config.fitness_set {
+            let (test_error, train_error) = match self.servo.fitness_set {
                 PoseSet::Test => (fitted, heldout),
                 PoseSet::Train => (heldout, fitted),
             };
@@ -96,7 +104,7 @@ impl RunLog {
         } else {
             "best_error"
         };
-        match self.config.fitness_set {
+        match self.servo.fitness_set {
             PoseSet::Test => (fitted, "champion_heldout_error"),
             PoseSet::Train => ("champion_heldout_error", fitted),
         }

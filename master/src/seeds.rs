@@ -6,18 +6,20 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use eant_common::config::{RunConfig, TaskName};
+use eant_common::config::RunConfig;
 use eant_common::driver::{ReportError, Reporter, continue_in_process};
 use eant_common::explore::{Exploration, GenerationReport};
+use eant_common::pole::outcome::Outcome;
+use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
+use eant_common::registry::Registry;
 use eant_common::select::Individual;
+use eant_common::task::initial_genome;
 use serde::Serialize;
 
-use crate::outcome::Outcome;
-use crate::task::RunTask;
-
 pub struct SeedsArgs {
+    pub registry: Registry,
     pub config: Option<PathBuf>,
-    pub task: Option<TaskName>,
+    pub task: Option<String>,
     pub first: u64,
     pub count: u64,
     pub threads: usize,
@@ -185,19 +187,27 @@ fn base_config(args: &SeedsArgs) -> Result<RunConfig> {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
-            RunConfig::from_toml_for(&text, args.task)
+            args.registry
+                .config_from_toml(&text, args.task.as_deref())
                 .with_context(|| format!("{}", path.display()))?
         }
-        None => RunConfig::preset(args.task.unwrap_or(TaskName::Servo3)),
+        None => args.registry.config_from_toml("", args.task.as_deref())?,
     })
 }
 
 /// Runs every seed and prints each one's line, then the summary.
 pub fn seeds(args: &SeedsArgs) -> Result<SeedsSummary> {
     let base = base_config(args)?;
-    if base.task.pole().is_none() {
-        bail!("seeds summarises evaluations to a solution; the servo task has none (use run)");
-    }
+    // The counts summarised are the pole benchmarks' (docs/pole.md, section 9).
+    let (Some(kind), Some(settings)) = (PoleKind::from_name(&base.task), PoleSettings::of(&base))
+    else {
+        bail!(
+            "seeds summarises the pole benchmarks' evaluations to a solution; task {} has none \
+             (use run)",
+            base.task
+        );
+    };
+    let pole = PoleTask::new(kind, settings);
     let mut jsonl = match &args.jsonl {
         Some(path) => Some(
             std::fs::File::create(path)
@@ -214,13 +224,13 @@ pub fn seeds(args: &SeedsArgs) -> Result<SeedsSummary> {
             seed,
             ..base.clone()
         };
-        let task = RunTask::for_config(&config)?;
-        let initial = task.initial_genome(&config)?;
+        let task = args.registry.build(&config)?;
+        let initial = initial_genome(task.as_ref(), &config)?;
         let started = std::time::Instant::now();
         let exploration = Exploration::new(config.clone(), initial)?;
-        let summary = continue_in_process(task.task(), exploration, args.threads, &mut Quiet)
+        let summary = continue_in_process(task.as_ref(), exploration, args.threads, &mut Quiet)
             .with_context(|| format!("seed {seed}"))?;
-        let outcome = Outcome::of(&config, &summary);
+        let outcome = Outcome::of(&pole, &config, &summary);
         if let (Some(dir), Some(solution)) = (&args.solutions, &summary.solution) {
             let path = dir.join(format!("{seed}.json"));
             std::fs::write(&path, solution.genome.to_json())

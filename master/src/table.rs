@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use crate::rundir::RunLog;
 use anyhow::{Context, Result, bail};
+use eant_common::registry::Registry;
 use eant_common::servo::PoseSet;
 
 /// One generation of one run, as its generations.jsonl line says, or a run's champion
@@ -102,8 +103,13 @@ fn thousands(n: u64) -> String {
 
 /// The rows of `dir` at `budgets` (each run's champion within that many evaluations), at
 /// `generations` (each must be in its log), or at its last one.
-pub fn read_rows(dir: &Path, generations: &[u32], budgets: &[u64]) -> Result<Vec<Row>> {
-    let run = RunLog::read(dir)?;
+pub fn read_rows(
+    registry: &Registry,
+    dir: &Path,
+    generations: &[u32],
+    budgets: &[u64],
+) -> Result<Vec<Row>> {
+    let run = RunLog::read(registry, dir)?;
     let mut rows = Vec::new();
     for (n, value) in &run.lines {
         let at = || run.at(*n);
@@ -124,8 +130,8 @@ pub fn read_rows(dir: &Path, generations: &[u32], budgets: &[u64]) -> Result<Vec
             generation: u32::try_from(count("generation")?).with_context(at)?,
             budget: None,
             from_trace: false,
-            fitted: run.config.fitness_set,
-            margin: run.config.fitness_margin,
+            fitted: run.servo.fitness_set,
+            margin: run.servo.fitness_margin,
             test_error: number(test_key)?,
             train_error: number(train_key)?,
             neurons: count("best_neurons")?,
@@ -200,13 +206,18 @@ pub fn read_rows(dir: &Path, generations: &[u32], budgets: &[u64]) -> Result<Vec
 }
 
 /// Prints the header and every run's rows.
-pub fn table(runs: &[PathBuf], generations: &[u32], budgets: &[u64]) -> Result<()> {
+pub fn table(
+    registry: &Registry,
+    runs: &[PathBuf],
+    generations: &[u32],
+    budgets: &[u64],
+) -> Result<()> {
     if !generations.is_empty() && !budgets.is_empty() {
         bail!("rows are at generations (--at) or at budgets (--budget), not both");
     }
     let mut text = HEADER.to_string();
     for dir in runs {
-        for row in read_rows(dir, generations, budgets)? {
+        for row in read_rows(registry, dir, generations, budgets)? {
             text.push('\n');
             text.push_str(&row.markdown());
         }

@@ -1,11 +1,12 @@
-//! The offline tools: `baseline` and `eval` on the servo task, `eval` on a pole task, and
-//! the genome helpers.
+//! The offline tools: `eval` of a genome on any registered task, `baseline` on the servo
+//! task, and the genome helpers.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
+use eant_common::config::RunConfig;
 use eant_common::genome::Genome;
-use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
+use eant_common::registry::Registry;
 use eant_common::servo::{PoseSet, ServoTask, baseline};
 
 /// Reads and validates a genome file.
@@ -42,96 +43,58 @@ pub fn baseline(set: PoseSet, json: bool) -> Result<()> {
     Ok(())
 }
 
-pub fn eval(path: &Path, set: PoseSet, json: bool) -> Result<()> {
-    let genome = load_genome(path)?;
-    let task = ServoTask::new(set);
-    let eval = task
-        .evaluate_genome(&genome)
-        .with_context(|| format!("{}", path.display()))?;
-    let ys = *task.y_star();
-    let no_move = task.evaluate_normative(baseline::no_move).error;
-    let jacobian = task
-        .evaluate_normative(|o| baseline::jacobian(o, &ys))
-        .error;
-    let poses = task.starts().len();
-    let rms_mm = (eval.error / (4.0 * poses as f64)).sqrt();
-    if json {
-        println!(
-            "{{\"set\":\"{}\",\"error\":{},\"fitness\":{},\"rms_mm\":{},\"poses\":{},\"lost_marker_poses\":{},\"touch_poses\":{},\"ratio_no_move\":{},\"ratio_jacobian\":{}}}",
-            set.name(),
-            eval.error,
-            -eval.error,
-            rms_mm,
-            poses,
-            eval.lost_marker_poses,
-            eval.touch_poses,
-            eval.error / no_move,
-            eval.error / jacobian
-        );
-    } else {
-        println!(
-            "{} on the {} set ({poses} poses):",
-            path.display(),
-            set.name()
-        );
-        println!("  e(N)              {}", eval.error);
-        println!("  fitness           {}", -eval.error);
-        println!("  RMS marker error  {rms_mm:.4} mm");
-        println!("  lost a marker     {} poses", eval.lost_marker_poses);
-        println!("  touched object    {} poses", eval.touch_poses);
-        println!(
-            "  vs no move        {:.4} ({no_move})",
-            eval.error / no_move
-        );
-        println!(
-            "  vs Image Jacobian {:.4} ({jacobian})",
-            eval.error / jacobian
-        );
-    }
-    Ok(())
+/// What `eval` evaluates on: a task's settings from a config file (or its preset), with
+/// `KEY=VALUE` overrides of the task's own settings.
+pub struct EvalArgs {
+    pub genome: PathBuf,
+    pub config: Option<PathBuf>,
+    pub task: Option<String>,
+    pub settings: Vec<String>,
+    pub json: bool,
 }
 
-/// A genome on a pole task, scored by the reference interpreter: the fitness episode,
-/// and for DPNV the success test (the long test, then the 625 generalisation starts).
-pub fn eval_pole(path: &Path, kind: PoleKind, settings: PoleSettings, json: bool) -> Result<()> {
-    let genome = load_genome(path)?;
-    let task = PoleTask::new(kind, settings);
-    let a = task
-        .assess_genome(&genome)
-        .with_context(|| format!("{}", path.display()))?;
-    if json {
-        let mut doc = serde_json::json!({
-            "task": kind.name(),
-            "cart_friction": settings.cart_friction,
-            "bias_input": settings.bias_input,
-            "steps": a.steps,
-            "max_steps": task.max_steps(),
-            "fitness": a.fitness,
-            "error": a.error,
-            "solved": a.solved,
-        });
-        if kind == PoleKind::Dpnv {
-            doc["long_test_steps"] = serde_json::json!(a.long_test_steps);
-            doc["generalization"] = serde_json::json!(a.generalization);
-        }
-        println!("{doc}");
+/// A TOML value as written on a command line: a bare word is a string.
+fn setting_value(text: &str) -> toml::Value {
+    toml::from_str::<toml::Table>(&format!("v = {text}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(text.to_string()))
+}
+
+/// The config `eval` scores on.
+pub fn eval_config(registry: &Registry, args: &EvalArgs) -> Result<RunConfig> {
+    let text = match &args.config {
+        Some(path) => std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?,
+        None => String::new(),
+    };
+    let mut config = registry.config_from_toml(&text, args.task.as_deref())?;
+    let section = registry.get(&config.task)?.section();
+    for setting in &args.settings {
+        let Some((key, value)) = setting.split_once('=') else {
+            bail!("--setting {setting:?}: expected KEY=VALUE, a key of the task's [{section}]");
+        };
+        config
+            .sections
+            .entry(section.to_string())
+            .or_default()
+            .insert(key.trim().to_string(), setting_value(value.trim()));
+    }
+    registry.check(&config).context("--setting")
+}
+
+/// `eant-master eval`: a genome's score on a task, as the task reports it.
+pub fn eval(registry: &Registry, args: &EvalArgs) -> Result<()> {
+    let genome = load_genome(&args.genome)?;
+    let config = eval_config(registry, args)?;
+    let evaluation = registry
+        .report(&config)?
+        .eval(&genome)
+        .with_context(|| format!("{}", args.genome.display()))?;
+    if args.json {
+        println!("{}", evaluation.json);
     } else {
-        println!(
-            "{} on {} (cart friction {}, bias input {}):",
-            path.display(),
-            kind.name(),
-            if settings.cart_friction { "on" } else { "off" },
-            if settings.bias_input { "on" } else { "off" }
-        );
-        println!("  steps balanced    {} of {}", a.steps, task.max_steps());
-        println!("  fitness           {}", a.fitness);
-        if let Some(steps) = a.long_test_steps {
-            println!("  long test         {steps} steps");
-        }
-        if let Some(score) = a.generalization {
-            println!("  generalisation    {score} of 625");
-        }
-        println!("  solved            {}", a.solved);
+        print!("{} {}", args.genome.display(), evaluation.text);
     }
     Ok(())
 }

@@ -403,8 +403,6 @@ fn fuzz_hub() -> (Arc<Hub>, CoordinatorService, Vec<ExploitJob>) {
     let jobs = exploration.jobs_for_generation().unwrap();
     let spec = v1::TaskSpec {
         name: "quadratic".into(),
-        pose_set: String::new(),
-        margin: 0.0,
         ..Default::default()
     };
     let settings = HubSettings {
@@ -504,6 +502,7 @@ async fn completions_are_verified_exactly_as_built_never_a_crash() {
             worker_name: "fuzzer".into(),
             slots: 1,
             task_fingerprint: String::new(),
+            tasks: Vec::new(),
         }))
         .await
         .unwrap()
@@ -556,6 +555,7 @@ async fn completions_are_verified_exactly_as_built_never_a_crash() {
             job_id: job.job_id,
             attempt: job.attempt,
             results: results.clone(),
+            failure: String::new(),
         };
         let reply = service
             .complete(Request::new(request))

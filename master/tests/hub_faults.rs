@@ -42,8 +42,6 @@ fn hub(settings: HubSettings) -> (Arc<Hub>, CoordinatorService, Exploration) {
     let task: Arc<dyn Task> = Arc::new(task());
     let spec = v1::TaskSpec {
         name: "quadratic".into(),
-        pose_set: String::new(),
-        margin: 0.0,
         ..Default::default()
     };
     let hub = Hub::new("test-run".into(), task, spec, settings);
@@ -71,6 +69,7 @@ async fn join<'s>(service: &'s CoordinatorService, name: &str) -> FakeWorker<'s>
             worker_name: name.into(),
             slots: 1,
             task_fingerprint: String::new(),
+            tasks: Vec::new(),
         }))
         .await
         .expect("registered")
@@ -101,6 +100,16 @@ impl FakeWorker<'_> {
         job: &v1::Job,
         results: Vec<v1::RunResult>,
     ) -> Result<v1::CompleteReply, tonic::Status> {
+        self.finish(job, results, String::new()).await
+    }
+
+    /// Completes `job` with `results`, or says it failed (`failure` non-empty).
+    async fn finish(
+        &self,
+        job: &v1::Job,
+        results: Vec<v1::RunResult>,
+        failure: String,
+    ) -> Result<v1::CompleteReply, tonic::Status> {
         let reply = self
             .service
             .complete(Request::new(v1::CompleteRequest {
@@ -108,6 +117,7 @@ impl FakeWorker<'_> {
                 job_id: job.job_id,
                 attempt: job.attempt,
                 results,
+                failure,
             }))
             .await?;
         Ok(reply.into_inner())
@@ -352,6 +362,7 @@ async fn hostile_calls_get_clear_errors_and_change_nothing() {
                 worker_name: format!("flood-{i}"),
                 slots: 1,
                 task_fingerprint: String::new(),
+                tasks: Vec::new(),
             }))
             .await
             .unwrap_err();
@@ -366,6 +377,7 @@ async fn hostile_calls_get_clear_errors_and_change_nothing() {
             worker_name: "x".repeat(100_000),
             slots: 1,
             task_fingerprint: String::new(),
+            tasks: Vec::new(),
         }))
         .await
         .unwrap_err();
@@ -413,4 +425,48 @@ async fn hostile_calls_get_clear_errors_and_change_nothing() {
             "{says}: the rejection counts as an attempt"
         );
     }
+}
+
+/// A worker whose build lacks the run's task is refused at registration, the task and
+/// the worker's own tasks named; one that fails a job says so, and the job runs again.
+#[tokio::test]
+async fn a_worker_without_the_task_is_refused_and_a_failed_job_runs_again() {
+    let (hub, service, _) = hub(settings());
+    let err = service
+        .register(Request::new(v1::RegisterRequest {
+            protocol_version: PROTOCOL_VERSION,
+            worker_name: "servo-only".into(),
+            slots: 1,
+            task_fingerprint: String::new(),
+            tasks: vec!["servo3".into(), "dpv".into()],
+        }))
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
+    assert!(
+        err.message().contains("\"quadratic\"") && err.message().contains("servo3, dpv"),
+        "{err}"
+    );
+    assert!(!state(&service).await.contains("servo-only"));
+
+    let worker = join(&service, "faulty").await;
+    let job = worker.next().await.unwrap().remove(0);
+    let reply = worker
+        .finish(&job, Vec::new(), "the simulator crashed".into())
+        .await
+        .unwrap();
+    assert!(
+        !reply.accepted && reply.reason.contains("the simulator crashed"),
+        "{reply:?}"
+    );
+    let again = worker.next().await.unwrap().remove(0);
+    assert_eq!((again.job_id, again.attempt), (job.job_id, 1));
+    assert!(
+        worker
+            .complete(&again, honest(&again))
+            .await
+            .unwrap()
+            .accepted
+    );
+    assert_eq!(outcomes(&hub).await, vec![(0, Some(3))]);
 }

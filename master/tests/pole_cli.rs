@@ -165,7 +165,8 @@ fn dpnv_reports_its_success_test_and_eval_reproduces_it() {
         solution.to_str().unwrap(),
         "--task",
         "dpnv",
-        "--cart-friction",
+        "--setting",
+        "cart_friction=true",
         "--json",
     ]));
     assert_eq!(rough["cart_friction"], true);
@@ -248,7 +249,7 @@ fn pole_commands_refuse_bad_input_naming_it() {
     );
     let margin = scratch(
         "pole-margin.toml",
-        "task = \"dpv\"\nfitness_margin = 0.03\n",
+        "task = \"dpv\"\n[servo]\nfitness_margin = 0.03\n",
     );
     let dir = out_dir("refused");
     let said = refused(master(&[
@@ -258,20 +259,38 @@ fn pole_commands_refuse_bad_input_naming_it() {
         "--out",
         dir.to_str().unwrap(),
     ]));
-    assert!(said.contains("fitness_set"), "{said}");
+    assert!(
+        said.contains("[servo]") && said.contains("another task") && said.contains("dpv"),
+        "{said}"
+    );
     let said = refused(master(&["seeds", "--task", "servo3", "--seeds", "1"]));
     assert!(said.contains("servo"), "{said}");
-    let said = refused(master(&["eval", file.to_str().unwrap(), "--bias-input"]));
-    assert!(said.contains("pole tasks"), "{said}");
+    // A task's own settings are its own: the servo task has no bias input, and the
+    // pole tasks no pose set.
+    let said = refused(master(&[
+        "eval",
+        file.to_str().unwrap(),
+        "--setting",
+        "bias_input=true",
+    ]));
+    assert!(
+        said.contains("bias_input") && said.contains("servo"),
+        "{said}"
+    );
     let said = refused(master(&[
         "eval",
         file.to_str().unwrap(),
         "--task",
         "dpnv",
-        "--set",
-        "train",
+        "--setting",
+        "fitness_set=train",
     ]));
-    assert!(said.contains("--set"), "{said}");
+    assert!(
+        said.contains("fitness_set") && said.contains("pole"),
+        "{said}"
+    );
+    let said = refused(master(&["eval", file.to_str().unwrap(), "--setting", "x"]));
+    assert!(said.contains("KEY=VALUE"), "{said}");
     let said = refused(master(&["run", "--task", "cartpole"]));
     assert!(said.contains("cartpole"), "{said}");
 }

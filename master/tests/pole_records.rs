@@ -14,7 +14,10 @@ use serde_json::Value;
 const PRESETS: [(&str, &[&str]); 4] = [
     ("dpv", &["--task", "dpv"]),
     ("dpnv", &["--task", "dpnv"]),
-    ("dpnv-bias", &["--task", "dpnv", "--bias-input"]),
+    (
+        "dpnv-bias",
+        &["--task", "dpnv", "--setting", "bias_input=true"],
+    ),
     ("dpnv-per-iteration", &["--task", "dpnv"]),
 ];
 

@@ -154,12 +154,12 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
     assert!(best < 2721.0, "the run improved on no move: {best}");
 
     // Each generation's champion is scored on the held-out poses too; the last one is
-    // the champion file's, as `eval --set train` finds it.
+    // the champion file's, as `eval --setting fitness_set=train` finds it.
     let heldout = master(&[
         "eval",
         one.join("champion.json").to_str().unwrap(),
-        "--set",
-        "train",
+        "--setting",
+        "fitness_set=train",
         "--json",
     ]);
     let said: serde_json::Value = serde_json::from_slice(&heldout.stdout).unwrap();
@@ -191,8 +191,8 @@ fn champion_error(run: &Path, set: &str) -> f64 {
     let eval = master(&[
         "eval",
         run.join("champion.json").to_str().unwrap(),
-        "--set",
-        set,
+        "--setting",
+        &format!("fitness_set={set}"),
         "--json",
     ]);
     let said: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
@@ -204,10 +204,9 @@ fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
     // Fitted on the 2000 training poses with a 0.03 mm margin, with its own σ₀ for
     // children and a budget of 8 evaluations a weight (240 for the minimal 30 weights,
     // over max_fevals = 120).
-    let beyond = format!("{SMALL}child_sigma0 = 0.02\nfevals_per_weight = 8\n").replacen(
-        "generations = 3\n",
-        "generations = 3\nfitness_set = \"train\"\nfitness_margin = 0.03\n",
-        1,
+    let beyond = format!(
+        "{SMALL}child_sigma0 = 0.02\nfevals_per_weight = 8\n\
+         [servo]\nfitness_set = \"train\"\nfitness_margin = 0.03\n"
     );
     let cluster = run_config("beyond-cluster", &beyond, "2", &[]);
     let in_process = run_config("beyond-in-process", &beyond, "1", &["--in-process"]);
@@ -326,8 +325,8 @@ fn bad_settings_are_refused_naming_the_key() {
 /// point's errors are its weights' e on both pose sets.
 #[test]
 fn a_traced_run_writes_its_best_so_far_at_every_budget() {
-    let traced = "generations = 1\ninitial_hidden = 2\nfitness_set = \"train\"\n\
-                  runs_per_individual = 1\ntrace_runs = true\n[cmaes]\nmax_fevals = 2100\n";
+    let traced = "generations = 1\ninitial_hidden = 2\nruns_per_individual = 1\n\
+                  trace_runs = true\n[cmaes]\nmax_fevals = 2100\n[servo]\nfitness_set = \"train\"\n";
     let cluster = run_config("traced-cluster", traced, "2", &[]);
     let in_process = run_config("traced-in-process", traced, "1", &["--in-process"]);
     let read = |dir: &Path| std::fs::read_to_string(dir.join("trace.jsonl")).unwrap();

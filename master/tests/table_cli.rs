@@ -39,7 +39,7 @@ fn stdout_of(args: &[&str]) -> String {
 
 #[test]
 fn rows_put_each_pose_set_in_its_column() {
-    let train = run_dir("train", "fitness_set = \"train\"\n");
+    let train = run_dir("train", "[servo]\nfitness_set = \"train\"\n");
     let test = run_dir("test", "");
     let text = stdout_of(&[
         "table",
@@ -103,10 +103,10 @@ fn a_missing_generation_or_field_is_named() {
 /// being one more evaluation); a budget nothing fits in, or one mixed with --at, is named.
 #[test]
 fn rows_at_budgets_take_the_champion_within_each() {
-    let eant = run_dir("budget-eant", "fitness_set = \"train\"\n");
+    let eant = run_dir("budget-eant", "[servo]\nfitness_set = \"train\"\n");
     let fixed = run_dir(
         "budget-fixed",
-        "fitness_set = \"train\"\ninitial_hidden = 8\ngenerations = 1\nruns_per_individual = 1\n",
+        "initial_hidden = 8\ngenerations = 1\nruns_per_individual = 1\n[servo]\nfitness_set = \"train\"\n",
     );
     std::fs::write(
         fixed.join("trace.jsonl"),

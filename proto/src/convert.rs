@@ -8,7 +8,8 @@ use eant_common::exploit::{
 };
 use eant_common::genome::{Activation, Gene, Genome, GenomeError};
 use eant_common::optim::Termination;
-use eant_common::task::SuccessTest;
+use eant_common::registry::{Registry, RegistryError};
+use eant_common::task::{SuccessTest, Task};
 
 use crate::v1;
 
@@ -38,6 +39,30 @@ fn activation_to_wire(a: Activation) -> v1::Activation {
         Activation::Tanh => v1::Activation::Tanh,
         Activation::Sigmoid => v1::Activation::Sigmoid,
     }
+}
+
+/// What a worker needs to build a config's task: its name, and its settings with their
+/// format's version.
+pub fn task_to_wire(
+    registry: &Registry,
+    config: &RunConfig,
+) -> Result<v1::TaskSpec, RegistryError> {
+    let task = registry.get(&config.task)?;
+    Ok(v1::TaskSpec {
+        name: config.task.clone(),
+        settings_version: task.settings_version(),
+        settings: task.wire_settings(config)?,
+    })
+}
+
+/// The task a master's `TaskSpec` names, built by this build's registration of it.
+pub fn task_from_wire(
+    registry: &Registry,
+    spec: &v1::TaskSpec,
+) -> Result<std::sync::Arc<dyn Task>, RegistryError> {
+    registry
+        .get(&spec.name)?
+        .build_from_wire(spec.settings_version, &spec.settings)
 }
 
 pub fn genome_to_wire(genome: &Genome) -> v1::Genome {

@@ -18,7 +18,9 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 /// success test moved from every iteration to the generation (`TaskSpec.test_each_iteration`
 /// keeps the old way as a variant): a version-5 worker would still test and stop its runs
 /// early. `RunResult` gained where its best was found (`best_iteration`, `best_index`).
-pub const PROTOCOL_VERSION: u32 = 6;
+/// 7: a task travels as its registered name with versioned settings (`TaskSpec`), a
+/// worker says which tasks it has, and a failed job says so (`CompleteRequest.failure`).
+pub const PROTOCOL_VERSION: u32 = 7;
 
 /// The largest message either side accepts (docs/protocol.md, section 6): the master's
 /// server and every worker's client are built with it, so the limit is one number.

@@ -32,6 +32,7 @@ fn register(fingerprint: &str, version: u32) -> v1::RegisterRequest {
         worker_name: "test-client".into(),
         slots: 1,
         task_fingerprint: fingerprint.into(),
+        tasks: Vec::new(),
     }
 }
 
@@ -149,6 +150,7 @@ async fn refusals_and_hostile_results() {
                 job_id: job.job_id,
                 attempt,
                 results,
+                failure: String::new(),
             })
             .await
             .unwrap()

@@ -3,6 +3,11 @@
 //! difference), and the published champions still score what is published.
 
 use eant_common::config::{RunConfig, Strategy};
+use eant_common::servo::{PoseSet, ServoSettings};
+
+fn servo(config: &RunConfig) -> ServoSettings {
+    ServoSettings::of(config).expect("a servo preset")
+}
 
 fn preset(name: &str) -> RunConfig {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -59,8 +64,14 @@ fn the_beyond_preset_changes_only_the_childrens_step_size() {
 fn the_robust_preset_is_the_beyond_one_fitted_to_the_training_poses_with_a_margin() {
     let robust = preset("beyond-robust.toml");
     let mut expected = preset("beyond-cmaes.toml");
-    expected.fitness_set = eant_common::servo::PoseSet::Train;
-    expected.fitness_margin = 0.03;
+    expected.sections.insert(
+        "servo".into(),
+        toml::Table::try_from(ServoSettings {
+            fitness_set: PoseSet::Train,
+            fitness_margin: 0.03,
+        })
+        .unwrap(),
+    );
     assert_eq!(robust, expected);
 }
 
@@ -69,7 +80,7 @@ fn the_fixed_preset_is_cmaes_alone_on_a_hidden_layer_fitted_to_the_training_pose
     let fixed = preset("fixed.toml");
     assert_eq!(fixed.initial_hidden, Some(8));
     assert_eq!((fixed.generations, fixed.runs_per_individual), (1, 1));
-    assert_eq!(fixed.fitness_set, eant_common::servo::PoseSet::Train);
+    assert_eq!(servo(&fixed).fitness_set, PoseSet::Train);
     assert_eq!(
         (fixed.cmaes.sigma0, fixed.cmaes.max_fevals),
         (0.03, 1_000_000)
@@ -83,7 +94,7 @@ fn the_fixed_preset_is_cmaes_alone_on_a_hidden_layer_fitted_to_the_training_pose
 #[test]
 fn the_exported_champions_score_what_is_published() {
     use eant_common::genome::Genome;
-    use eant_common::servo::{PoseSet, ServoTask};
+    use eant_common::servo::ServoTask;
 
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results");
     let scores: serde_json::Value =
@@ -114,7 +125,7 @@ fn the_exported_champions_score_what_is_published() {
 #[test]
 fn the_committed_traces_score_what_they_say() {
     use eant_common::genome::Genome;
-    use eant_common::servo::{PoseSet, ServoTask};
+    use eant_common::servo::ServoTask;
 
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results/fixed");
     let (test, train) = (
@@ -166,8 +177,8 @@ fn the_grown_preset_starts_as_the_fixed_baseline_and_then_searches_structure() {
     assert_eq!(grown.initial_hidden, fixed.initial_hidden);
     assert_eq!(grown.cmaes.sigma0, fixed.cmaes.sigma0);
     assert_eq!(
-        (grown.fitness_set, grown.seed),
-        (fixed.fitness_set, fixed.seed)
+        (servo(&grown).fitness_set, grown.seed),
+        (servo(&fixed).fitness_set, fixed.seed)
     );
     assert_eq!(grown.runs_per_individual, fixed.runs_per_individual);
     // Then structure search, to a total budget.

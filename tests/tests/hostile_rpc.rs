@@ -31,6 +31,7 @@ async fn a_message_past_the_size_cap_is_refused_and_changes_nothing() {
             worker_name: "giant".into(),
             slots: 1,
             task_fingerprint: String::new(),
+            tasks: Vec::new(),
         })
         .await
         .unwrap()
@@ -64,6 +65,7 @@ async fn a_message_past_the_size_cap_is_refused_and_changes_nothing() {
             job_id: job.job_id,
             attempt: job.attempt,
             results: vec![giant],
+            failure: String::new(),
         })
         .await
         .unwrap_err();

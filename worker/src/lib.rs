@@ -12,8 +12,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use eant_common::exploit::RunResult;
 use eant_common::genome::MAX_GENES;
-use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
-use eant_common::servo::{PoseSet, ServoTask};
+use eant_common::registry::Registry;
 use eant_common::task::Task;
 use eant_proto::auth::Bearer;
 use eant_proto::convert::{job_from_wire, result_to_wire};
@@ -24,6 +23,7 @@ use tokio::sync::{Semaphore, mpsc};
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Channel;
 
+pub mod cli;
 mod retry;
 
 use retry::{Backoff, is_transient};
@@ -41,38 +41,15 @@ pub struct WorkerOptions {
     pub token: Option<String>,
     /// The CA to trust the master with, for an `https://` master.
     pub tls: Option<ClientTls>,
+    /// The tasks this worker can build.
+    pub registry: Registry,
 }
 
-/// Builds the task a master names; the fingerprint check then proves it is the same.
-pub fn build_task(spec: &v1::TaskSpec) -> Result<Arc<dyn Task>> {
-    let pole = |kind| -> Result<Arc<dyn Task>> {
-        let settings = PoleSettings {
-            cart_friction: spec.cart_friction,
-            bias_input: spec.bias_input,
-            test_each_iteration: spec.test_each_iteration,
-        };
-        Ok(Arc::new(PoleTask::new(kind, settings)))
-    };
-    match spec.name.as_str() {
-        "servo" => {
-            let set = match spec.pose_set.as_str() {
-                "test" => PoseSet::Test,
-                "train" => PoseSet::Train,
-                other => bail!(
-                    "the master asks for pose set {other:?}; this worker knows test and train"
-                ),
-            };
-            Ok(Arc::new(
-                ServoTask::with_margin(set, spec.margin).context("the master's task spec")?,
-            ))
-        }
-        "sp" => pole(PoleKind::Sp),
-        "dpv" => pole(PoleKind::Dpv),
-        "dpnv" => pole(PoleKind::Dpnv),
-        other => {
-            bail!("the master asks for task {other:?}; this worker knows servo, sp, dpv and dpnv")
-        }
-    }
+/// Builds the task a master names with this build's registration of it; the fingerprint
+/// check then proves the two builds simulate the same task.
+pub fn build_task(registry: &Registry, spec: &v1::TaskSpec) -> Result<Arc<dyn Task>> {
+    eant_proto::convert::task_from_wire(registry, spec)
+        .with_context(|| format!("the master's task {:?}", spec.name))
 }
 
 async fn connect(master: &str, tls: Option<&ClientTls>) -> Result<Channel> {
@@ -161,7 +138,8 @@ fn client(channel: Channel, token: Bearer) -> Client {
 struct Finished {
     job_id: u64,
     attempt: u32,
-    results: Vec<RunResult>,
+    /// The runs' results, or why the job could not be run.
+    results: Result<Vec<RunResult>, String>,
     _slot: tokio::sync::OwnedSemaphorePermit,
 }
 
@@ -180,6 +158,12 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         worker_name: options.name.clone(),
         slots: slots as u32,
         task_fingerprint,
+        tasks: options
+            .registry
+            .names()
+            .iter()
+            .map(|n| n.to_string())
+            .collect(),
     };
     // A master that goes away between the connection and the registration (killed,
     // restarting) is waited for: connecting again retries while the address refuses. A
@@ -227,7 +211,8 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     let id = Arc::new(AtomicU64::new(reply.worker_id));
     let worker_id = reply.worker_id;
     let spec = reply.task.context("the master sent no task spec")?;
-    let task = tokio::task::spawn_blocking(move || build_task(&spec)).await??;
+    let registry = options.registry.clone();
+    let task = tokio::task::spawn_blocking(move || build_task(&registry, &spec)).await??;
     let fingerprint = task.fingerprint();
     tracing::info!(worker = worker_id, run_id = %reply.run_id, task = task.name(), %fingerprint, "registered");
 
@@ -275,11 +260,16 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         tokio::spawn(async move {
             while let Some(done) = done_rx.recv().await {
                 let worker_id = id.load(Ordering::Relaxed);
+                let (results, failure) = match &done.results {
+                    Ok(results) => (results.iter().map(result_to_wire).collect(), String::new()),
+                    Err(failure) => (Vec::new(), failure.clone()),
+                };
                 let request = v1::CompleteRequest {
                     worker_id,
                     job_id: done.job_id,
                     attempt: done.attempt,
-                    results: done.results.iter().map(result_to_wire).collect(),
+                    results,
+                    failure,
                 };
                 // A network blip must not waste a finished job: retry for about a lease.
                 // Past that the master has re-queued it, and a new master would not know
@@ -386,16 +376,16 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
             // A dedicated thread: optimisations never run on the runtime.
             std::thread::spawn(move || {
                 let results = match job_from_wire(&job, MAX_GENES) {
-                    Ok((_, _, exploit)) => exploit.run_all(task.as_ref(), threads_per_job).unwrap_or_else(|err| {
+                    Ok((_, _, exploit)) => exploit.run_all(task.as_ref(), threads_per_job).map_err(|err| {
                         tracing::error!(worker = worker_id, job = job_id, error = %err, "job failed");
-                        Vec::new()
+                        format!("the job failed: {err}")
                     }),
                     Err(err) => {
                         tracing::error!(worker = worker_id, job = job_id, error = %err, "malformed job");
-                        Vec::new()
+                        Err(format!("a malformed job: {err}"))
                     }
                 };
-                // An empty result set is rejected by the master, which re-queues the job.
+                // The master re-queues a failed job (up to its attempt limit).
                 let _ = done_tx.send(Finished {
                     job_id,
                     attempt,
@@ -420,56 +410,84 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use eant_common::config::RunConfig;
+    use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
+    use eant_common::servo::{PoseSet, ServoTask};
+    use eant_proto::convert::task_to_wire;
 
-    fn spec(pose_set: &str, margin: f64) -> v1::TaskSpec {
-        v1::TaskSpec {
-            name: "servo".into(),
-            pose_set: pose_set.into(),
-            margin,
-            ..Default::default()
-        }
+    fn spec(toml: &str) -> v1::TaskSpec {
+        let config = RunConfig::from_toml(toml).unwrap();
+        task_to_wire(&Registry::builtin(), &config).unwrap()
     }
 
     #[test]
     fn the_task_is_built_as_the_master_names_it_or_refused_saying_why() {
-        let spec_task = build_task(&spec("test", 0.0)).unwrap();
+        let registry = Registry::builtin();
+        let build = |s: &v1::TaskSpec| build_task(&registry, s);
+        let spec_task = build(&spec("")).unwrap();
         assert_eq!(
             spec_task.fingerprint(),
             ServoTask::new(PoseSet::Test).fingerprint()
         );
-        let strict = build_task(&spec("train", 0.03)).unwrap();
+        let strict = build(&spec(
+            "[servo]\nfitness_set = \"train\"\nfitness_margin = 0.03\n",
+        ))
+        .unwrap();
         assert_eq!(
             strict.fingerprint(),
             ServoTask::with_margin(PoseSet::Train, 0.03)
                 .unwrap()
                 .fingerprint()
         );
-        let said = |s: v1::TaskSpec| format!("{:#}", build_task(&s).err().unwrap());
-        assert!(said(spec("test", 0.7)).contains("scoring margin"));
-        assert!(said(spec("validation", 0.0)).contains("\"validation\""));
-        let other = v1::TaskSpec {
-            name: "pole".into(),
-            ..spec("test", 0.0)
+        let said = |s: v1::TaskSpec| format!("{:#}", build(&s).err().unwrap());
+        let margin = v1::TaskSpec {
+            settings: r#"{"fitness_set":"test","fitness_margin":0.7}"#.into(),
+            ..spec("")
         };
-        assert!(said(other).contains("\"pole\""));
-        let dpnv = |cart_friction| v1::TaskSpec {
-            name: "dpnv".into(),
-            cart_friction,
-            ..Default::default()
+        assert!(said(margin).contains("scoring margin"));
+        let set = v1::TaskSpec {
+            settings: r#"{"fitness_set":"validation","fitness_margin":0.0}"#.into(),
+            ..spec("")
+        };
+        assert!(said(set).contains("validation"));
+        // A task this build lacks is named, with the ones it has.
+        let other = v1::TaskSpec {
+            name: "cartpole".into(),
+            ..spec("")
+        };
+        let lacking = said(other);
+        assert!(
+            lacking.contains("\"cartpole\"") && lacking.contains("servo3, sp, dpv, dpnv"),
+            "{lacking}"
+        );
+        // Settings of another format's version are refused, both versions named.
+        let newer = v1::TaskSpec {
+            settings_version: 2,
+            ..spec("")
+        };
+        let version = said(newer);
+        assert!(
+            version.contains("version 2") && version.contains("version 1"),
+            "{version}"
+        );
+        let dpnv = |friction: bool| {
+            spec(&format!(
+                "task = \"dpnv\"\n[pole]\ncart_friction = {friction}\n"
+            ))
         };
         let settings = |cart_friction| PoleSettings {
             cart_friction,
             bias_input: false,
             ..Default::default()
         };
-        let built = build_task(&dpnv(true)).unwrap();
+        let built = build(&dpnv(true)).unwrap();
         assert_eq!(
             built.fingerprint(),
             PoleTask::new(PoleKind::Dpnv, settings(true)).fingerprint()
         );
         assert_ne!(
             built.fingerprint(),
-            build_task(&dpnv(false)).unwrap().fingerprint(),
+            build(&dpnv(false)).unwrap().fingerprint(),
             "the friction switch is part of the task's identity"
         );
         assert_eq!(built.inputs(), 3);

@@ -52,8 +52,6 @@ pub enum ExploreError {
     },
     #[error("the saved state cannot be resumed: {0}")]
     BadSnapshot(String),
-    #[error("generation {generation} ends with a success test of its best, which was not given")]
-    TestNeeded { generation: u32 },
     #[error("generation {generation}: the success test of its best: {source}")]
     Test {
         generation: u32,
@@ -159,6 +157,9 @@ pub struct Exploration {
     solution: Option<Solution>,
     tests: TestCounts,
 }
+
+/// The task's success test of a genome with its own weights (none: the task has none).
+pub type SuccessTester<'a> = &'a mut dyn FnMut(&Genome) -> Result<Option<SuccessTest>, TaskError>;
 
 impl Exploration {
     /// A run that starts from `initial` (the minimal structure, for the paper's runs).
@@ -427,21 +428,17 @@ impl Exploration {
     /// Selects the next population from the current one and every accepted result, for a
     /// run whose generations need no success test (see [`Self::finish_generation_with`]).
     pub fn finish_generation(&mut self) -> Result<GenerationReport, ExploreError> {
-        if self.config.tests_each_generation() {
-            return Err(ExploreError::TestNeeded {
-                generation: self.generation,
-            });
-        }
-        self.finish_generation_with(&mut |_| Ok(None))
+        self.finish_generation_with(None)
     }
 
-    /// [`Self::finish_generation`], where `success_test` tests the generation's best (by
-    /// the task's error, first of equals in (job id, run) order) when the run asks for it
-    /// (DPNV under the spec's protocol, [`RunConfig::tests_each_generation`]); a pass
-    /// solves the task. The test is CPU work: drivers call this off any async runtime.
+    /// [`Self::finish_generation`]; with `success_test`, which the task's
+    /// [`Task::tests_each_generation`](crate::task::Task::tests_each_generation) asks
+    /// for, the generation's best (by the task's error, first of equals in (job id, run)
+    /// order) takes it, and a pass solves the task. The test is CPU work: drivers call
+    /// this off any async runtime.
     pub fn finish_generation_with(
         &mut self,
-        success_test: &mut dyn FnMut(&Genome) -> Result<Option<SuccessTest>, TaskError>,
+        mut success_test: Option<SuccessTester<'_>>,
     ) -> Result<GenerationReport, ExploreError> {
         let generation = self.generation;
         let open = self.open.as_ref().ok_or(ExploreError::NoGenerationOpen)?;
@@ -467,7 +464,7 @@ impl Exploration {
         let results: Vec<&RunResult> = runs.iter().map(|&(_, r)| r).collect();
         let first = first_solution(&results, self.fevals);
         let mut generation_test = None;
-        if self.config.tests_each_generation()
+        if let Some(success_test) = success_test.as_mut()
             && let Some(best) =
                 (0..results.len()).min_by(|&a, &b| results[a].error.total_cmp(&results[b].error))
         {

@@ -3,10 +3,13 @@
 //! same [`Task`] trait as the servo task. Episodes are stateful: the network is reset
 //! before each one and keeps its recurrent state across its steps.
 
+mod definition;
 mod episode;
 mod lanes;
+pub mod outcome;
 pub mod physics;
 
+pub use definition::PoleDefinition;
 pub use episode::{
     BIAS_INPUT, Controller, Episode, GENERALIZATION_PASS, GENERALIZATION_WIN, GRUAU_STEPS,
     JIGGLE_WINDOW, LONG_STEPS, LinearTanh, Observe, generalization_starts, gruau_fitness,
@@ -44,6 +47,13 @@ impl PoleKind {
             PoleKind::Dpv => "dpv",
             PoleKind::Dpnv => "dpnv",
         }
+    }
+
+    /// The benchmark of a registered name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [PoleKind::Sp, PoleKind::Dpv, PoleKind::Dpnv]
+            .into_iter()
+            .find(|k| k.name() == name)
     }
 
     pub fn observe(self) -> Observe {
@@ -440,5 +450,10 @@ impl Task for PoleTask {
 
     fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
         self.evaluator_on(genome, Kernel::Auto)
+    }
+
+    /// DPNV under the spec's protocol: each generation's best takes the success test.
+    fn tests_each_generation(&self) -> bool {
+        self.kind == PoleKind::Dpnv && !self.settings.test_each_iteration
     }
 }

@@ -3,10 +3,12 @@
 //! e(N) sums the squared marker deviations after the move, plus badness.
 
 pub mod baseline;
+mod definition;
 mod fast;
 pub mod pose;
 pub mod sim;
 
+pub use definition::{ServoDefinition, ServoSettings, TASK_NAME, reference_lines};
 pub use fast::FastEvaluator;
 pub use pose::{Pose, TEST_POSES, TRAIN_POSES};
 

@@ -3,11 +3,14 @@
 //! network's size, and every protocol setting a comparison needs (friction, bias input,
 //! start angle), so that no count is ever read without its protocol.
 
-use eant_common::config::{RunConfig, TaskName};
-use eant_common::driver::RunSummary;
-use eant_common::genome::Genome;
-use eant_common::pole::physics::START_ANGLE;
 use serde::Serialize;
+
+use super::physics::START_ANGLE;
+use super::{PoleKind, PoleTask};
+use crate::config::RunConfig;
+use crate::driver::RunSummary;
+use crate::genome::Genome;
+use crate::task::Task;
 
 /// The size of a network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -27,7 +30,7 @@ impl NetworkSize {
             recurrent_jumpers: genome
                 .genes()
                 .iter()
-                .filter(|g| matches!(g, eant_common::genome::Gene::Recurrent { .. }))
+                .filter(|g| matches!(g, crate::genome::Gene::Recurrent { .. }))
                 .count(),
         }
     }
@@ -74,17 +77,19 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    pub fn of(config: &RunConfig, summary: &RunSummary) -> Self {
+    /// The outcome of a run of `config` on `task`.
+    pub fn of(task: &PoleTask, config: &RunConfig, summary: &RunSummary) -> Self {
         let solution = summary.solution.as_ref();
         let test = solution.and_then(|s| s.test);
+        let settings = task.settings();
         Outcome {
-            task: config.task.name(),
+            task: task.kind().name(),
             seed: config.seed,
-            cart_friction: config.pole.cart_friction,
-            bias_input: config.pole.bias_input,
+            cart_friction: settings.cart_friction,
+            bias_input: settings.bias_input,
             start_angle: START_ANGLE,
-            success_test: (config.task == TaskName::Dpnv).then_some(
-                if config.tests_each_generation() {
+            success_test: (task.kind() == PoleKind::Dpnv).then_some(
+                if task.tests_each_generation() {
                     "generation"
                 } else {
                     "iteration"

@@ -1,0 +1,461 @@
+//! Tasks as registrations: a task is written once, as a [`TaskDefinition`] (its name,
+//! its settings section of the run config with their defaults and checks, the task it
+//! builds, and how its results are reported), and a [`Registry`] holds the tasks a
+//! master or a worker knows. The engine, the wire and the tools only ever ask the
+//! registry, so adding a task changes none of them (docs/your-own-task.md).
+
+use std::collections::BTreeSet;
+use std::fmt::Debug;
+use std::sync::Arc;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::config::{ConfigError, RunConfig};
+use crate::driver::RunSummary;
+use crate::genome::Genome;
+use crate::task::{Task, TaskError};
+
+/// Any error a task's own code returns while it builds.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+/// A task, written once: everything the master, the worker and the tools need of it.
+///
+/// `Settings` is the task's section of the run config (`[<section>]` in TOML). It must
+/// serialise every field it reads, since the wire, the fingerprint of the run's settings,
+/// `config.toml` and the checkpoint all carry its serialised form.
+pub trait TaskDefinition: Send + Sync + 'static {
+    /// The task's settings, with their defaults.
+    type Settings: Serialize + DeserializeOwned + Default + Clone + Debug + Send + Sync + 'static;
+
+    /// The name the config's `task` key, `--task` and the wire use.
+    fn name(&self) -> &'static str;
+    /// One line for `--help` and error messages.
+    fn about(&self) -> &'static str;
+    /// The config table that holds `Settings` (tasks may share one, as the pole tasks do).
+    fn section(&self) -> &'static str;
+    /// Raised whenever a change to `Settings` would make an older build read the same
+    /// words differently; a worker refuses a master whose version differs from its own.
+    fn settings_version(&self) -> u32 {
+        1
+    }
+    /// The engine settings this task starts from, where they differ from the paper's
+    /// (the keys a config file leaves out take these values).
+    fn preset(&self, _config: &mut RunConfig) {}
+    /// Refuses settings, or engine settings, this task cannot run with; the error names
+    /// the key.
+    fn check(&self, _settings: &Self::Settings, _config: &RunConfig) -> Result<(), ConfigError> {
+        Ok(())
+    }
+    /// The task, built from its settings: a worker builds it from the master's words, and
+    /// the fingerprints of the two must agree.
+    fn build(&self, settings: &Self::Settings) -> Result<Arc<dyn Task>, BoxError>;
+    /// How results on this task are reported: a champion's line, `eval`, a run's end.
+    /// By default, its error alone.
+    fn report(&self, settings: &Self::Settings) -> Result<Box<dyn TaskReport>, BoxError> {
+        Ok(Box::new(ErrorReport {
+            task: self.build(settings)?,
+        }))
+    }
+}
+
+/// What a task adds to a run's outputs and to the tools.
+pub trait TaskReport: Send {
+    /// Fields added to a generation's line of `generations.jsonl` for its champion
+    /// (e.g. its error on held-out data), named `champion_*` by convention.
+    fn champion(&self, genome: &Genome) -> Result<JsonMap, TaskError>;
+    /// Fields added to each point of `trace.jsonl` (the point's genome).
+    fn trace_point(&self, _genome: &Genome) -> Result<JsonMap, TaskError> {
+        Ok(JsonMap::new())
+    }
+    /// What `eval` prints for a genome: a few lines for a person, and one JSON object.
+    fn eval(&self, genome: &Genome) -> Result<Evaluation, TaskError>;
+    /// What a finished run adds: lines for the person who started it, files beside its
+    /// other outputs, and the reference lines of its `fitness.svg` (none: no figure).
+    fn run_end(&self, _config: &RunConfig, _summary: &RunSummary) -> Result<RunEnd, TaskError> {
+        Ok(RunEnd::default())
+    }
+}
+
+/// A JSON object's fields.
+pub type JsonMap = serde_json::Map<String, serde_json::Value>;
+
+/// `eval`'s output for one genome.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluation {
+    pub text: String,
+    pub json: serde_json::Value,
+}
+
+/// What a finished run adds to its outputs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunEnd {
+    /// Printed before the list of result files.
+    pub lines: Vec<String>,
+    /// (file name, contents), written into the run directory.
+    pub files: Vec<(String, String)>,
+    /// The run's outcome as one record, for the log.
+    pub record: Option<serde_json::Value>,
+    /// Horizontal reference lines (label, error) of the run's `fitness.svg`; none: no figure.
+    pub figure: Option<Vec<(String, f64)>>,
+}
+
+/// The default report: the task's error of the genome's own weights.
+struct ErrorReport {
+    task: Arc<dyn Task>,
+}
+
+impl TaskReport for ErrorReport {
+    fn champion(&self, _genome: &Genome) -> Result<JsonMap, TaskError> {
+        Ok(JsonMap::new())
+    }
+
+    fn eval(&self, genome: &Genome) -> Result<Evaluation, TaskError> {
+        let error = self.task.evaluator(genome)?.error(&genome.weights())?;
+        Ok(Evaluation {
+            text: format!("  error  {error}\n"),
+            json: serde_json::json!({ "task": self.task.name(), "error": error }),
+        })
+    }
+}
+
+/// Why the registry refused a task or its settings.
+#[derive(Debug, thiserror::Error)]
+pub enum RegistryError {
+    #[error("unknown task {name:?}: this build knows {known}")]
+    UnknownTask { name: String, known: String },
+    #[error(
+        "task {task}: the master's settings are version {theirs}, this build reads version {ours}; \
+         run the same build of the task on the master and the workers"
+    )]
+    SettingsVersion {
+        task: String,
+        theirs: u32,
+        ours: u32,
+    },
+    #[error("task {task}: its settings {reason}")]
+    Settings { task: String, reason: String },
+    #[error("building task {task}: {source}")]
+    Build { task: String, source: BoxError },
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+/// A task with its settings' type erased, as the registry holds it. Implemented for
+/// every [`TaskDefinition`]; nobody implements it by hand.
+pub trait Registration: Send + Sync {
+    fn name(&self) -> &'static str;
+    fn about(&self) -> &'static str;
+    fn section(&self) -> &'static str;
+    fn settings_version(&self) -> u32;
+    /// The config with this task's preset and default settings.
+    fn preset_config(&self) -> RunConfig;
+    /// Reads the config's section as the settings, refusing unknown keys and what the
+    /// task's check refuses; returns the settings in their canonical form.
+    fn check_config(&self, config: &RunConfig) -> Result<toml::Table, ConfigError>;
+    /// The settings as the wire carries them (canonical JSON).
+    fn wire_settings(&self, config: &RunConfig) -> Result<String, RegistryError>;
+    /// The task of a config.
+    fn build(&self, config: &RunConfig) -> Result<Arc<dyn Task>, RegistryError>;
+    /// The task of the wire's settings.
+    fn build_from_wire(&self, version: u32, settings: &str)
+    -> Result<Arc<dyn Task>, RegistryError>;
+    fn report(&self, config: &RunConfig) -> Result<Box<dyn TaskReport>, RegistryError>;
+}
+
+fn table_of<S: Serialize>(settings: &S) -> toml::Table {
+    toml::Table::try_from(settings).expect("a task's settings serialise as a table")
+}
+
+/// The dotted keys of `given` that `kept` (the same table after a round trip through
+/// the settings type) no longer has: keys the type does not read.
+fn dropped_keys(prefix: &str, given: &toml::Table, kept: &toml::Table, out: &mut Vec<String>) {
+    for (key, value) in given {
+        let path = format!("{prefix}.{key}");
+        match (value, kept.get(key)) {
+            (_, None) => out.push(path),
+            (toml::Value::Table(given), Some(toml::Value::Table(kept))) => {
+                dropped_keys(&path, given, kept, out)
+            }
+            _ => {}
+        }
+    }
+}
+
+impl<T: TaskDefinition> Registration for T {
+    fn name(&self) -> &'static str {
+        TaskDefinition::name(self)
+    }
+
+    fn about(&self) -> &'static str {
+        TaskDefinition::about(self)
+    }
+
+    fn section(&self) -> &'static str {
+        TaskDefinition::section(self)
+    }
+
+    fn settings_version(&self) -> u32 {
+        TaskDefinition::settings_version(self)
+    }
+
+    fn preset_config(&self) -> RunConfig {
+        let mut config = RunConfig::engine_defaults(TaskDefinition::name(self));
+        self.preset(&mut config);
+        config.task = TaskDefinition::name(self).to_string();
+        config.sections.clear();
+        config.sections.insert(
+            TaskDefinition::section(self).into(),
+            table_of(&T::Settings::default()),
+        );
+        config
+    }
+
+    fn check_config(&self, config: &RunConfig) -> Result<toml::Table, ConfigError> {
+        let settings = typed::<T>(self, config)?;
+        self.check(&settings, config)?;
+        Ok(table_of(&settings))
+    }
+
+    fn wire_settings(&self, config: &RunConfig) -> Result<String, RegistryError> {
+        let settings = typed::<T>(self, config)?;
+        serde_json::to_string(&settings).map_err(|e| RegistryError::Settings {
+            task: self.name().into(),
+            reason: format!("do not serialise: {e}"),
+        })
+    }
+
+    fn build(&self, config: &RunConfig) -> Result<Arc<dyn Task>, RegistryError> {
+        let settings = typed::<T>(self, config)?;
+        TaskDefinition::build(self, &settings).map_err(|source| RegistryError::Build {
+            task: self.name().into(),
+            source,
+        })
+    }
+
+    fn build_from_wire(&self, version: u32, text: &str) -> Result<Arc<dyn Task>, RegistryError> {
+        let ours = TaskDefinition::settings_version(self);
+        if version != ours {
+            return Err(RegistryError::SettingsVersion {
+                task: self.name().into(),
+                theirs: version,
+                ours,
+            });
+        }
+        let settings: T::Settings =
+            serde_json::from_str(text).map_err(|e| RegistryError::Settings {
+                task: self.name().into(),
+                reason: format!("from the master do not read: {e}"),
+            })?;
+        TaskDefinition::build(self, &settings).map_err(|source| RegistryError::Build {
+            task: self.name().into(),
+            source,
+        })
+    }
+
+    fn report(&self, config: &RunConfig) -> Result<Box<dyn TaskReport>, RegistryError> {
+        let settings = typed::<T>(self, config)?;
+        TaskDefinition::report(self, &settings).map_err(|source| RegistryError::Build {
+            task: self.name().into(),
+            source,
+        })
+    }
+}
+
+/// The config's section of `T` as `T::Settings`; a key the type does not read is
+/// refused, named, whether or not the type denies unknown fields itself.
+fn typed<T: TaskDefinition>(
+    definition: &T,
+    config: &RunConfig,
+) -> Result<T::Settings, ConfigError> {
+    let section = TaskDefinition::section(definition);
+    let given = config.sections.get(section).cloned().unwrap_or_default();
+    let settings: T::Settings =
+        given
+            .clone()
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Invalid {
+                key: section.into(),
+                reason: e.message().to_string(),
+            })?;
+    let mut unknown = Vec::new();
+    dropped_keys(section, &given, &table_of(&settings), &mut unknown);
+    if let Some(key) = unknown.into_iter().next() {
+        return Err(ConfigError::Invalid {
+            key,
+            reason: format!(
+                "task {} has no such setting",
+                TaskDefinition::name(definition)
+            ),
+        });
+    }
+    Ok(settings)
+}
+
+/// The tasks a build knows, by name.
+#[derive(Clone, Default)]
+pub struct Registry {
+    tasks: Vec<Arc<dyn Registration>>,
+}
+
+impl Debug for Registry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.names()).finish()
+    }
+}
+
+impl Registry {
+    /// No tasks.
+    pub fn empty() -> Self {
+        Registry::default()
+    }
+
+    /// The tasks this crate ships: the paper's servo task and the pole benchmarks.
+    pub fn builtin() -> Self {
+        use crate::pole::{PoleDefinition, PoleKind};
+        Registry::empty()
+            .with(crate::servo::ServoDefinition)
+            .with(PoleDefinition(PoleKind::Sp))
+            .with(PoleDefinition(PoleKind::Dpv))
+            .with(PoleDefinition(PoleKind::Dpnv))
+    }
+
+    /// This registry and `task`.
+    ///
+    /// # Panics
+    /// When a task of the same name is registered already: two tasks of one name would
+    /// make every config ambiguous, a programming error of the registering crate.
+    pub fn with(mut self, task: impl TaskDefinition) -> Self {
+        let name = TaskDefinition::name(&task);
+        assert!(self.get(name).is_err(), "task {name:?} is registered twice");
+        self.tasks.push(Arc::new(task));
+        self
+    }
+
+    /// The task of this name, or an error listing the known ones.
+    pub fn get(&self, name: &str) -> Result<&dyn Registration, RegistryError> {
+        self.tasks
+            .iter()
+            .find(|t| t.name() == name)
+            .map(|t| t.as_ref())
+            .ok_or_else(|| RegistryError::UnknownTask {
+                name: name.into(),
+                known: self.known(),
+            })
+    }
+
+    /// The names of the registered tasks, in registration order.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.tasks.iter().map(|t| t.name()).collect()
+    }
+
+    /// Every registered task.
+    pub fn tasks(&self) -> impl Iterator<Item = &dyn Registration> {
+        self.tasks.iter().map(|t| t.as_ref())
+    }
+
+    fn known(&self) -> String {
+        match self.names().as_slice() {
+            [] => "no tasks".into(),
+            names => names.join(", "),
+        }
+    }
+
+    /// The settings of the first task (the default when a config names none).
+    pub fn default_task(&self) -> Option<&'static str> {
+        self.tasks.first().map(|t| t.name())
+    }
+
+    /// A task's preset: its engine settings and default task settings.
+    pub fn preset(&self, task: &str) -> Result<RunConfig, RegistryError> {
+        Ok(self.get(task)?.preset_config())
+    }
+
+    /// Parses and checks a TOML document: absent keys take its task's preset. `task`,
+    /// when given, replaces the document's.
+    pub fn config_from_toml(
+        &self,
+        text: &str,
+        task: Option<&str>,
+    ) -> Result<RunConfig, ConfigError> {
+        let parse = |err: toml::de::Error| ConfigError::Parse(err.to_string());
+        let mut top: toml::Table = toml::from_str(text).map_err(parse)?;
+        if let Some(task) = task {
+            top.insert("task".into(), toml::Value::String(task.into()));
+        }
+        let name = match top.get("task") {
+            None => self
+                .default_task()
+                .ok_or_else(|| ConfigError::Parse("no task is registered".into()))?
+                .to_string(),
+            Some(toml::Value::String(name)) => name.clone(),
+            Some(other) => {
+                return Err(ConfigError::Parse(format!(
+                    "task must be a string, not {other}"
+                )));
+            }
+        };
+        let registration = self.get(&name).map_err(|_| {
+            ConfigError::Parse(format!(
+                "unknown task {name:?}: expected one of {}",
+                self.known()
+            ))
+        })?;
+        let mut merged = registration.preset_config().to_table();
+        crate::config::overlay(&mut merged, top);
+        let sections: BTreeSet<&str> = self.tasks().map(|t| t.section()).collect();
+        let config = RunConfig::from_table(merged, &sections)?;
+        self.check(&config)
+    }
+
+    /// Checks a config whole: its engine keys, that its only section is its task's, and
+    /// its task's settings; returns it with those settings in canonical form.
+    pub fn check(&self, config: &RunConfig) -> Result<RunConfig, ConfigError> {
+        config.validate()?;
+        let registration = self.get(&config.task).map_err(|_| {
+            ConfigError::Parse(format!(
+                "unknown task {:?}: expected one of {}",
+                config.task,
+                self.known()
+            ))
+        })?;
+        let own = registration.section();
+        let others: BTreeSet<&str> = self
+            .tasks()
+            .map(|t| t.section())
+            .filter(|s| *s != own)
+            .collect();
+        for key in config.sections.keys() {
+            if key == own {
+                continue;
+            }
+            let reason = if others.contains(key.as_str()) {
+                format!(
+                    "[{key}] holds another task's settings; this run's task is {} (its settings go in [{own}])",
+                    config.task
+                )
+            } else {
+                "no such setting".into()
+            };
+            return Err(ConfigError::Invalid {
+                key: key.clone(),
+                reason,
+            });
+        }
+        let settings = registration.check_config(config)?;
+        let mut checked = config.clone();
+        checked.sections.clear();
+        checked.sections.insert(own.into(), settings);
+        Ok(checked)
+    }
+
+    /// The task a config names, built.
+    pub fn build(&self, config: &RunConfig) -> Result<Arc<dyn Task>, RegistryError> {
+        self.get(&config.task)?.build(config)
+    }
+
+    /// How a config's task reports its results.
+    pub fn report(&self, config: &RunConfig) -> Result<Box<dyn TaskReport>, RegistryError> {
+        self.get(&config.task)?.report(config)
+    }
+}

@@ -1,0 +1,206 @@
+//! The servo task as a registration: its `[servo]` settings (which poses the fitness sums
+//! over, and the scoring margin), and how its results are reported: every champion on the
+//! fitted and the held-out poses, `eval`'s comparison with the classic controllers, and
+//! the run's Figure 3 with their errors as reference lines.
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use super::{MAX_MARGIN, PoseSet, ServoTask, baseline};
+use crate::config::{ConfigError, RunConfig};
+use crate::driver::RunSummary;
+use crate::genome::Genome;
+use crate::registry::{BoxError, Evaluation, JsonMap, RunEnd, TaskDefinition, TaskReport};
+use crate::task::{Task, TaskError};
+
+/// The servo task's registered name.
+pub const TASK_NAME: &str = "servo3";
+
+/// The `[servo]` section of a run config.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoSettings {
+    /// The poses the fitness sums over: `test` (the paper's 937) or `train` (the 2000
+    /// training poses). Each champion is also scored on the other set.
+    pub fitness_set: PoseSet,
+    /// Fit to a stricter objective: markers within this many mm of the chip's edge
+    /// (8/3 × 2 mm) count as lost. 0: the paper's e. Every reported error is the
+    /// paper's e, whatever the margin.
+    pub fitness_margin: f64,
+}
+
+impl Default for ServoSettings {
+    fn default() -> Self {
+        ServoSettings {
+            fitness_set: PoseSet::Test,
+            fitness_margin: 0.0,
+        }
+    }
+}
+
+impl ServoSettings {
+    /// The settings of a servo run's config (the tools that read run directories).
+    pub fn of(config: &RunConfig) -> Option<Self> {
+        if config.task != TASK_NAME {
+            return None;
+        }
+        let section = config.sections.get("servo").cloned().unwrap_or_default();
+        section.try_into().ok()
+    }
+}
+
+/// The paper's visual servoing, registered.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ServoDefinition;
+
+impl TaskDefinition for ServoDefinition {
+    type Settings = ServoSettings;
+
+    fn name(&self) -> &'static str {
+        TASK_NAME
+    }
+
+    fn about(&self) -> &'static str {
+        "the paper's visual servoing (10 inputs, 3 outputs)"
+    }
+
+    fn section(&self) -> &'static str {
+        "servo"
+    }
+
+    fn check(&self, settings: &ServoSettings, config: &RunConfig) -> Result<(), ConfigError> {
+        if !(0.0..MAX_MARGIN).contains(&settings.fitness_margin) {
+            return Err(ConfigError::OutOfRange {
+                key: "servo.fitness_margin",
+                value: settings.fitness_margin.to_string(),
+                allowed: "[0, 0.5) mm",
+            });
+        }
+        if config.initial_self_loop {
+            return Err(ConfigError::Unsupported {
+                key: "initial_self_loop",
+                reason: "the self-loop has one output; the servo task needs three",
+            });
+        }
+        Ok(())
+    }
+
+    fn build(&self, settings: &ServoSettings) -> Result<Arc<dyn Task>, BoxError> {
+        Ok(Arc::new(ServoTask::with_margin(
+            settings.fitness_set,
+            settings.fitness_margin,
+        )?))
+    }
+
+    fn report(&self, settings: &ServoSettings) -> Result<Box<dyn TaskReport>, BoxError> {
+        Ok(Box::new(ServoReport {
+            fitted: ServoTask::new(settings.fitness_set),
+            heldout: ServoTask::new(settings.fitness_set.held_out()),
+        }))
+    }
+}
+
+/// Scores on the fitted poses (as the paper does, with no margin) and the held-out ones.
+struct ServoReport {
+    fitted: ServoTask,
+    heldout: ServoTask,
+}
+
+impl ServoReport {
+    fn errors(&self, genome: &Genome) -> Result<(f64, f64), TaskError> {
+        Ok((
+            self.fitted.evaluate_genome(genome)?.error,
+            self.heldout.evaluate_genome(genome)?.error,
+        ))
+    }
+}
+
+/// The classic controllers' errors on the paper's 937 poses, (label, e): the reference
+/// lines of every servo figure.
+pub fn reference_lines() -> Vec<(String, f64)> {
+    let task = ServoTask::new(PoseSet::Test);
+    let ys = *task.y_star();
+    let no_move = task.evaluate_normative(baseline::no_move).error;
+    let jacobian = task
+        .evaluate_normative(|o| baseline::jacobian(o, &ys))
+        .error;
+    vec![
+        (format!("no movement ({no_move:.2})"), no_move),
+        (format!("Image Jacobian ({jacobian:.2})"), jacobian),
+    ]
+}
+
+impl TaskReport for ServoReport {
+    fn champion(&self, genome: &Genome) -> Result<JsonMap, TaskError> {
+        // With a margin, best_error is the stricter objective; champion_error is e.
+        let (error, heldout) = self.errors(genome)?;
+        let mut fields = JsonMap::new();
+        fields.insert("champion_error".into(), error.into());
+        fields.insert("champion_heldout_error".into(), heldout.into());
+        Ok(fields)
+    }
+
+    fn trace_point(&self, genome: &Genome) -> Result<JsonMap, TaskError> {
+        let (error, heldout) = self.errors(genome)?;
+        let mut fields = JsonMap::new();
+        fields.insert("error".into(), error.into());
+        fields.insert("heldout_error".into(), heldout.into());
+        Ok(fields)
+    }
+
+    fn eval(&self, genome: &Genome) -> Result<Evaluation, TaskError> {
+        let task = &self.fitted;
+        let set = task.set();
+        let eval = task.evaluate_genome(genome)?;
+        let ys = *task.y_star();
+        let no_move = task.evaluate_normative(baseline::no_move).error;
+        let jacobian = task
+            .evaluate_normative(|o| baseline::jacobian(o, &ys))
+            .error;
+        let poses = task.starts().len();
+        let rms_mm = (eval.error / (4.0 * poses as f64)).sqrt();
+        let json = serde_json::json!({
+            "set": set.name(),
+            "error": eval.error,
+            "fitness": -eval.error,
+            "rms_mm": rms_mm,
+            "poses": poses,
+            "lost_marker_poses": eval.lost_marker_poses,
+            "touch_poses": eval.touch_poses,
+            "ratio_no_move": eval.error / no_move,
+            "ratio_jacobian": eval.error / jacobian,
+        });
+        let text = format!(
+            "on the {} set ({poses} poses):\n  e(N)              {}\n  fitness           {}\n  \
+             RMS marker error  {rms_mm:.4} mm\n  lost a marker     {} poses\n  \
+             touched object    {} poses\n  vs no move        {:.4} ({no_move})\n  \
+             vs Image Jacobian {:.4} ({jacobian})\n",
+            set.name(),
+            eval.error,
+            -eval.error,
+            eval.lost_marker_poses,
+            eval.touch_poses,
+            eval.error / no_move,
+            eval.error / jacobian
+        );
+        Ok(Evaluation { text, json })
+    }
+
+    fn run_end(&self, _config: &RunConfig, summary: &RunSummary) -> Result<RunEnd, TaskError> {
+        let (error, heldout) = self.errors(&summary.champion.genome)?;
+        let fitted = self.fitted.starts().len() as f64;
+        let other = self.heldout.starts().len() as f64;
+        Ok(RunEnd {
+            lines: vec![format!(
+                "champion: e = {error:.2} on the {fitted} fitness poses ({:.3} a pose), \
+                 {heldout:.2} on the {other} held-out poses ({:.3} a pose)",
+                error / fitted,
+                heldout / other,
+            )],
+            files: Vec::new(),
+            record: None,
+            figure: Some(reference_lines()),
+        })
+    }
+}

@@ -1,0 +1,171 @@
+//! The worker's command line, for `eant-worker` and for any build with tasks of its own
+//! ([`main`]): joins a master and runs its jobs until the run ends or it is stopped
+//! (SIGTERM or Ctrl-C: it stops pulling, finishes the jobs it holds, and deregisters).
+
+use std::process::ExitCode;
+
+use clap::{CommandFactory, FromArgMatches, Parser, ValueEnum};
+use eant_common::registry::Registry;
+
+use crate::WorkerOptions;
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LogFormat {
+    /// Human-readable lines (`pretty` is the same).
+    #[value(alias = "pretty")]
+    Text,
+    /// One JSON object per event.
+    Json,
+}
+
+#[derive(Parser)]
+#[command(name = "eant-worker", version, about = "An EANT worker")]
+struct Args {
+    /// The master's URL, e.g. http://127.0.0.1:50051.
+    #[arg(long, env = "EANT_MASTER")]
+    master: String,
+    /// Jobs held at once.
+    #[arg(long, env = "EANT_SLOTS", default_value_t = 1,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    slots: u32,
+    /// Threads for the optimisations (default: every core the process may use).
+    #[arg(long, env = "EANT_THREADS", value_parser = clap::value_parser!(u32).range(1..))]
+    threads: Option<u32>,
+    /// How this worker appears in the master's logs and status (default: host-pid).
+    #[arg(long, env = "EANT_WORKER_NAME")]
+    name: Option<String>,
+    /// The master's shared token.
+    #[arg(long, env = "EANT_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// A file holding the master's shared token.
+    #[arg(long)]
+    token_file: Option<std::path::PathBuf>,
+    /// The CA certificate (PEM) that signed the master's; needed for an https:// master.
+    #[arg(long)]
+    tls_ca: Option<std::path::PathBuf>,
+    /// The name to check the master's certificate against (default: the URL's host).
+    #[arg(long, requires = "tls_ca")]
+    tls_domain: Option<String>,
+    /// How log events are written to standard error.
+    #[arg(long, value_enum, default_value = "text")]
+    log_format: LogFormat,
+    /// The SIMD kernel for fitness evaluation: auto (the widest this CPU runs), portable,
+    /// avx2 or avx512. Every kernel gives the same bits; this changes speed only.
+    #[arg(long, env = "EANT_KERNEL", default_value = "auto")]
+    kernel: eant_common::simd::Kernel,
+}
+
+async fn stop_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = term.recv() => {}
+                    _ = tokio::signal::ctrl_c() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+    tracing::info!("stop requested: finishing the jobs held, then leaving");
+}
+
+/// The name this program was started as (its file's), for usage lines and messages.
+pub fn program_name(default: &str) -> String {
+    std::env::args_os()
+        .next()
+        .and_then(|arg| {
+            std::path::Path::new(&arg)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+        })
+        .unwrap_or_else(|| default.to_string())
+}
+
+/// A worker process for the tasks of `registry`: parses the command line, joins the
+/// master and returns the exit code. `eant-worker` is `main(Registry::builtin())`.
+pub fn main(registry: Registry) -> ExitCode {
+    let program = program_name("eant-worker");
+    let matches = Args::command().name(program.clone()).get_matches();
+    let cli = match Args::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(err) => err.exit(),
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let logs = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        // Colour codes only for a terminal, not for a log file or a collector.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
+    match cli.log_format {
+        LogFormat::Text => logs.init(),
+        LogFormat::Json => logs.json().init(),
+    }
+    if let Err(err) = eant_common::simd::set_default_kernel(cli.kernel) {
+        eprintln!("{program}: --kernel: {err}");
+        return ExitCode::FAILURE;
+    }
+    tracing::info!(kernel = %eant_common::simd::default_kernel(), tasks = ?registry.names(), "fitness kernel");
+    let threads = cli.threads.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |n| n as usize,
+    );
+    let name = cli.name.unwrap_or_else(|| {
+        let host = std::fs::read_to_string("/etc/hostname").unwrap_or_else(|_| "worker".into());
+        format!("{}-{}", host.trim(), std::process::id())
+    });
+    let token = match eant_proto::auth::resolve_token(cli.token, cli.token_file.as_deref()) {
+        Ok(token) => token,
+        Err(err) => {
+            eprintln!("{program}: {err}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let tls = match cli
+        .tls_ca
+        .as_deref()
+        .map(|ca| eant_proto::tls::ClientTls::from_file(ca, cli.tls_domain))
+        .transpose()
+    {
+        Ok(tls) => tls,
+        Err(err) => {
+            eprintln!("{program}: {err}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let options = WorkerOptions {
+        master: cli.master,
+        name,
+        slots: cli.slots as usize,
+        threads,
+        token,
+        tls,
+        registry,
+    };
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(runtime) => runtime,
+        Err(err) => {
+            eprintln!("{program}: cannot start the runtime: {err}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(crate::run(options, stop_signal())) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("{program}: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
