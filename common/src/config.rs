@@ -12,22 +12,35 @@ use crate::optim::{CmaesSettings, EsSettings};
 /// Why a configuration was refused; the message names the key.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ConfigError {
+    /// The document is not valid TOML, has an unknown or mistyped key, or names no known task.
     #[error("config: {0}")]
     Parse(String),
+    /// A key's value lies outside the range it allows.
     #[error("config key `{key}` = {value} is outside the allowed range {allowed}")]
     OutOfRange {
+        /// The key, dotted (e.g. `servo.fitness_margin`).
         key: &'static str,
+        /// The refused value, as text.
         value: String,
+        /// The allowed range, in interval notation (e.g. `[1, ∞)`).
         allowed: &'static str,
     },
+    /// A setting, or a combination of settings, that the run does not support.
     #[error("config key `{key}`: {reason}")]
     Unsupported {
+        /// The key (or table) refused.
         key: &'static str,
+        /// Why it is refused, and what to set instead.
         reason: &'static str,
     },
     /// A task's own check (its key and reason are its own words).
     #[error("config key `{key}`: {reason}")]
-    Invalid { key: String, reason: String },
+    Invalid {
+        /// The key refused, as the task names it.
+        key: String,
+        /// Why the task refused it.
+        reason: String,
+    },
 }
 
 /// How each structure's weights are optimised.
@@ -41,6 +54,7 @@ pub enum Strategy {
 }
 
 impl Strategy {
+    /// The strategy's name as written in the config: `cmaes` or `es`.
     pub fn name(self) -> &'static str {
         match self {
             Strategy::Cmaes => "cmaes",
@@ -178,6 +192,7 @@ impl Default for EsConfig {
 }
 
 impl EsConfig {
+    /// The optimiser's settings for one run; every other setting keeps its default.
     pub fn settings(&self) -> EsSettings {
         EsSettings {
             population_factor: self.population_factor,
@@ -228,7 +243,9 @@ pub struct RunConfig {
     pub max_results_per_individual: usize,
     /// `cmaes` (the paper's method) or `es` (the original EANT's).
     pub strategy: Strategy,
+    /// The CMA-ES settings, used when `strategy` is `cmaes`.
     pub cmaes: CmaesConfig,
+    /// The evolution strategy's settings, used when `strategy` is `es`.
     pub es: EsConfig,
     /// Transfer function of the initial structure's output neurons (the paper's: linear).
     pub output_activation: Activation,

@@ -13,7 +13,7 @@ use crate::exploit::{RunResult, Solved};
 /// How many evaluations a run's solution cost, three ways.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SolutionCounts {
-    /// The spec's [R] count: for a task solved by an evaluation (DPV), the 1-based
+    /// The spec's \[R\] count: for a task solved by an evaluation (DPV), the 1-based
     /// position of the first solving candidate; for a tested task (DPNV), every
     /// evaluation up to the end of the iteration whose tested candidate passed.
     pub evaluations: u64,

@@ -4,8 +4,6 @@
 //! cluster runs agree by construction: both are this loop, and results are accepted by
 //! individual id, whatever order they came back in.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::mpsc;
 use std::time::Instant;
 
 use crate::config::RunConfig;
@@ -45,9 +43,13 @@ pub trait Reporter {
 /// A reporter that keeps everything in memory, for tests.
 #[derive(Debug, Default)]
 pub struct MemoryReporter {
+    /// The configuration `start` was given; none before the run starts.
     pub config: Option<RunConfig>,
+    /// Each finished generation's report, in order.
     pub generations: Vec<GenerationReport>,
+    /// The best individual so far after each generation, in order.
     pub champions: Vec<Individual>,
+    /// Jobs finished, counted over every generation.
     pub jobs_done: usize,
 }
 
@@ -73,14 +75,19 @@ impl Reporter for MemoryReporter {
     }
 }
 
+/// Why a run could not go on to its configured stop.
 #[derive(Debug, thiserror::Error)]
 pub enum DriverError {
+    /// The exploration failed: making jobs, accepting results or finishing a generation.
     #[error(transparent)]
     Explore(#[from] ExploreError),
+    /// An optimisation run failed, in the task or the optimiser.
     #[error(transparent)]
     Exploit(#[from] ExploitError),
+    /// The reporter could not record the run's progress.
     #[error(transparent)]
     Report(#[from] ReportError),
+    /// The job runner could not bring a generation's jobs to their end.
     #[error(transparent)]
     Runner(#[from] RunnerError),
 }
@@ -90,9 +97,14 @@ pub enum DriverError {
 pub enum RunnerError {
     /// A stop was asked for; the run ends after its last finished generation.
     #[error("interrupted in generation {generation}")]
-    Interrupted { generation: u32 },
+    Interrupted {
+        /// The generation whose jobs were running when the stop came.
+        generation: u32,
+    },
+    /// One of the jobs' optimisation runs failed.
     #[error(transparent)]
     Exploit(#[from] ExploitError),
+    /// The runner itself failed, for a reason of its own (given as text).
     #[error("the job runner: {0}")]
     Failed(String),
 }
@@ -140,11 +152,15 @@ pub fn finish_generation(
 /// How a finished run ended.
 #[derive(Clone, Debug)]
 pub struct RunSummary {
+    /// The best individual of the run.
     pub champion: Individual,
+    /// Generations finished, counting generation 0.
     pub generations: u32,
+    /// Evaluations spent by every finished generation's jobs.
     pub fevals: u64,
     /// The solution, for a task with a success rule that a run solved.
     pub solution: Option<Solution>,
+    /// Success tests made by the finished generations.
     pub tests: TestCounts,
 }
 
@@ -258,49 +274,32 @@ impl JobRunner for ThreadPool<'_> {
             .enumerate()
             .flat_map(|(j, job)| (0..job.settings.runs as u32).map(move |run| (j, run)))
             .collect();
-        let mut slots: Vec<Option<Result<RunResult, ExploitError>>> =
-            (0..work.len()).map(|_| None).collect();
-        let next = AtomicUsize::new(0);
-        std::thread::scope(|scope| {
-            let (sender, receiver) = mpsc::channel();
-            for _ in 0..self.threads.min(work.len().max(1)) {
-                let sender = sender.clone();
-                let (jobs, work, next) = (&jobs, &work, &next);
-                scope.spawn(move || {
-                    loop {
-                        let item = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(&(job, run)) = work.get(item) else {
-                            break;
-                        };
-                        let result = jobs[job].run_one(task, run);
-                        if sender.send((item, result)).is_err() {
-                            break;
-                        }
-                    }
-                });
-            }
-            drop(sender);
-            let mut remaining: Vec<usize> = jobs.iter().map(|j| j.settings.runs).collect();
-            let mut done = 0;
-            for (item, result) in receiver {
-                slots[item] = Some(result);
+        let mut remaining: Vec<usize> = jobs.iter().map(|j| j.settings.runs).collect();
+        let mut done = 0;
+        let results = crate::pool::run_indexed(
+            work.len(),
+            self.threads,
+            |item| {
+                let (job, run) = work[item];
+                jobs[job].run_one(task, run)
+            },
+            |item, _| {
                 let job = work[item].0;
                 remaining[job] -= 1;
                 if remaining[job] == 0 {
                     done += 1;
                     progress(done, jobs.len());
                 }
-            }
-        });
-        let mut slots = slots.into_iter();
+            },
+        );
+        let mut results = results.into_iter();
         let mut outcomes = Vec::with_capacity(jobs.len());
         for job in &jobs {
-            let results = slots
+            let runs = results
                 .by_ref()
                 .take(job.settings.runs)
-                .map(|slot| slot.expect("every work item was run"))
                 .collect::<Result<Vec<_>, _>>()?;
-            outcomes.push((job.individual, Some(results)));
+            outcomes.push((job.individual, Some(runs)));
         }
         Ok(outcomes)
     }

@@ -1,6 +1,8 @@
 //! The EANT method, free of networking, tokio and files: the master and the worker
 //! are thin shells around this crate, which is what makes in-process and cluster runs agree.
 
+#![warn(missing_docs)]
+
 pub mod config;
 pub mod count;
 pub mod detmath;
@@ -11,6 +13,7 @@ pub mod genome;
 pub mod network;
 pub mod optim;
 pub mod pole;
+pub mod pool;
 pub mod registry;
 pub mod seed;
 pub mod select;

@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use crate::config::{ConfigError, RunConfig};
 use crate::driver::RunSummary;
 use crate::genome::Genome;
-use crate::task::{Task, TaskError};
+use crate::task::{StartError, Task, TaskError, initial_genome};
 
 /// Any error a task's own code returns while it builds.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
@@ -83,7 +83,9 @@ pub type JsonMap = serde_json::Map<String, serde_json::Value>;
 /// `eval`'s output for one genome.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Evaluation {
+    /// A few lines for a person.
     pub text: String,
+    /// One JSON object, for tools.
     pub json: serde_json::Value,
 }
 
@@ -122,31 +124,62 @@ impl TaskReport for ErrorReport {
 /// Why the registry refused a task or its settings.
 #[derive(Debug, thiserror::Error)]
 pub enum RegistryError {
+    /// No task of this build has the name asked for.
     #[error("unknown task {name:?}: this build knows {known}")]
-    UnknownTask { name: String, known: String },
+    UnknownTask {
+        /// The name asked for.
+        name: String,
+        /// The names this build knows, comma-separated ("no tasks" when none).
+        known: String,
+    },
+    /// The master's settings version for the task is not this build's.
     #[error(
         "task {task}: the master's settings are version {theirs}, this build reads version {ours}; \
          run the same build of the task on the master and the workers"
     )]
     SettingsVersion {
+        /// The task's name.
         task: String,
+        /// The master's settings version.
         theirs: u32,
+        /// This build's settings version.
         ours: u32,
     },
+    /// The task's settings do not serialise, or those from the master do not read.
     #[error("task {task}: its settings {reason}")]
-    Settings { task: String, reason: String },
+    Settings {
+        /// The task's name.
+        task: String,
+        /// What is wrong, worded to follow "its settings".
+        reason: String,
+    },
+    /// The task's own code failed to build the task or its report.
     #[error("building task {task}: {source}")]
-    Build { task: String, source: BoxError },
+    Build {
+        /// The task's name.
+        task: String,
+        /// The task's error.
+        source: BoxError,
+    },
+    /// The config, or the task's section of it, was refused.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// The run's first structure cannot be made for its task.
+    #[error(transparent)]
+    Start(#[from] StartError),
 }
 
 /// A task with its settings' type erased, as the registry holds it. Implemented for
 /// every [`TaskDefinition`]; nobody implements it by hand.
 pub trait Registration: Send + Sync {
+    /// The task's name, as the config's `task` key, `--task` and the wire use it.
     fn name(&self) -> &'static str;
+    /// One line about the task, for `--help` and error messages.
     fn about(&self) -> &'static str;
+    /// The config table that holds the task's settings.
     fn section(&self) -> &'static str;
+    /// The version of the task's settings as the wire carries them; a worker refuses a
+    /// master whose version differs.
     fn settings_version(&self) -> u32;
     /// The config with this task's preset and default settings.
     fn preset_config(&self) -> RunConfig;
@@ -160,6 +193,7 @@ pub trait Registration: Send + Sync {
     /// The task of the wire's settings.
     fn build_from_wire(&self, version: u32, settings: &str)
     -> Result<Arc<dyn Task>, RegistryError>;
+    /// How results on the task are reported, built from the config's settings.
     fn report(&self, config: &RunConfig) -> Result<Box<dyn TaskReport>, RegistryError>;
 }
 
@@ -457,5 +491,215 @@ impl Registry {
     /// How a config's task reports its results.
     pub fn report(&self, config: &RunConfig) -> Result<Box<dyn TaskReport>, RegistryError> {
         self.get(&config.task)?.report(config)
+    }
+
+    /// A run's settings from `source`, with `task` (when given) as its task and then
+    /// `adjust` (a command line's overrides), checked whole; and everything its task
+    /// makes of them: the task, its report and the run's first structure. This is the
+    /// one way from a run's words to what the engine runs.
+    pub fn prepare(
+        &self,
+        source: Source<'_>,
+        task: Option<&str>,
+        adjust: impl FnOnce(&mut RunConfig),
+    ) -> Result<Prepared, RegistryError> {
+        let mut config = match source {
+            Source::Toml(text) => self.config_from_toml(text, task)?,
+            Source::Config(base) => match task {
+                Some(task) if task != base.task => self.preset(task)?,
+                _ => *base,
+            },
+        };
+        adjust(&mut config);
+        let config = self.check(&config)?;
+        let task = self.build(&config)?;
+        let report = self.report(&config)?;
+        let initial = initial_genome(task.as_ref(), &config)?;
+        let wire = self.wire(&config)?;
+        Ok(Prepared {
+            config,
+            task,
+            report,
+            initial,
+            wire,
+        })
+    }
+
+    /// What a worker needs to build a config's task: its name, and its settings with
+    /// their format's version.
+    pub fn wire(&self, config: &RunConfig) -> Result<TaskWire, RegistryError> {
+        let task = self.get(&config.task)?;
+        Ok(TaskWire {
+            name: config.task.clone(),
+            settings_version: task.settings_version(),
+            settings: task.wire_settings(config)?,
+        })
+    }
+}
+
+/// Where a run's settings come from.
+pub enum Source<'a> {
+    /// A TOML document (a config file, or "" for the task's preset alone).
+    Toml(&'a str),
+    /// Settings already read (a checkpoint's).
+    Config(Box<RunConfig>),
+}
+
+/// A run's checked settings and what its task makes of them.
+pub struct Prepared {
+    /// The effective settings, the task's section in canonical form.
+    pub config: RunConfig,
+    /// The task, built from its settings.
+    pub task: Arc<dyn Task>,
+    /// How the task reports results.
+    pub report: Box<dyn TaskReport>,
+    /// The run's first structure: minimal, one hidden layer, or the self-loop.
+    pub initial: Genome,
+    /// The task as the master describes it to its workers.
+    pub wire: TaskWire,
+}
+
+/// A task as the wire carries it (`TaskSpec`): the protocol stays the same whatever the
+/// tasks a build registers.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TaskWire {
+    /// The registered name.
+    pub name: String,
+    /// The version of the task's settings format.
+    pub settings_version: u32,
+    /// The task's settings (its config section), as JSON.
+    pub settings: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::QuadraticTask;
+
+    /// A task from outside: settings without `deny_unknown_fields`, a preset and a check.
+    struct Toy;
+
+    #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+    #[serde(default)]
+    struct ToySettings {
+        outputs: usize,
+    }
+
+    impl TaskDefinition for Toy {
+        type Settings = ToySettings;
+
+        fn name(&self) -> &'static str {
+            "toy"
+        }
+
+        fn about(&self) -> &'static str {
+            "a quadratic bowl"
+        }
+
+        fn section(&self) -> &'static str {
+            "toy"
+        }
+
+        fn preset(&self, config: &mut RunConfig) {
+            config.generations = 2;
+        }
+
+        fn check(&self, settings: &ToySettings, _: &RunConfig) -> Result<(), ConfigError> {
+            if settings.outputs > 4 {
+                return Err(ConfigError::Invalid {
+                    key: "toy.outputs".into(),
+                    reason: "at most 4".into(),
+                });
+            }
+            Ok(())
+        }
+
+        fn build(&self, settings: &ToySettings) -> Result<Arc<dyn Task>, BoxError> {
+            Ok(Arc::new(QuadraticTask {
+                inputs: 2,
+                outputs: settings.outputs.max(1),
+            }))
+        }
+    }
+
+    fn registry() -> Registry {
+        Registry::builtin().with(Toy)
+    }
+
+    #[test]
+    fn a_registered_task_has_its_preset_its_section_and_its_checks() {
+        let config = registry()
+            .config_from_toml("task = \"toy\"\n[toy]\noutputs = 3\n", None)
+            .unwrap();
+        assert_eq!((config.task.as_str(), config.generations), ("toy", 2));
+        assert_eq!(registry().build(&config).unwrap().outputs(), 3);
+        assert!(config.to_toml().contains("[toy]\noutputs = 3"));
+        let refused = |text: &str| {
+            registry()
+                .config_from_toml(text, None)
+                .unwrap_err()
+                .to_string()
+        };
+        // A key the settings type does not read is refused, though the type lets it pass.
+        let unknown = refused("task = \"toy\"\n[toy]\ninputs = 3\n");
+        assert!(unknown.contains("toy.inputs") && unknown.contains("no such setting"));
+        let checked = refused("task = \"toy\"\n[toy]\noutputs = 9\n");
+        assert!(checked.contains("toy.outputs") && checked.contains("at most 4"));
+        let other = refused("task = \"toy\"\n[pole]\nbias_input = true\n");
+        assert!(
+            other.contains("another task") && other.contains("[toy]"),
+            "{other}"
+        );
+        let typo = refused("task = \"toys\"\n");
+        assert!(
+            typo.contains("\"toys\"") && typo.contains("dpnv, toy"),
+            "{typo}"
+        );
+        // The built-in registry does not know it.
+        let builtin = RunConfig::from_toml("task = \"toy\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(builtin.contains("\"toy\""), "{builtin}");
+    }
+
+    #[test]
+    fn the_wire_form_rebuilds_the_same_task_or_refuses_another_version() {
+        let registry = registry();
+        let config = registry
+            .config_from_toml("task = \"toy\"\n[toy]\noutputs = 2\n", None)
+            .unwrap();
+        let prepared = registry
+            .prepare(Source::Config(Box::new(config.clone())), None, |c| {
+                c.seed = 7
+            })
+            .unwrap();
+        assert_eq!(prepared.config.seed, 7);
+        assert_eq!(prepared.initial.outputs(), 2);
+        let wire = &prepared.wire;
+        assert_eq!((wire.name.as_str(), wire.settings_version), ("toy", 1));
+        let toy = registry.get("toy").unwrap();
+        let rebuilt = toy.build_from_wire(1, &wire.settings).unwrap();
+        assert_eq!(rebuilt.fingerprint(), prepared.task.fingerprint());
+        let newer = toy
+            .build_from_wire(2, &wire.settings)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            newer.contains("version 2") && newer.contains("version 1"),
+            "{newer}"
+        );
+        let garbled = toy.build_from_wire(1, "{").err().unwrap().to_string();
+        assert!(
+            garbled.contains("toy") && garbled.contains("do not read"),
+            "{garbled}"
+        );
+        assert!(Registry::empty().get("toy").is_err());
+    }
+
+    #[test]
+    #[should_panic(expected = "registered twice")]
+    fn a_name_is_registered_once() {
+        let _ = registry().with(Toy);
     }
 }

@@ -10,11 +10,17 @@ use rand_chacha::ChaCha8Rng;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Purpose {
     /// The structural mutations that make generation `generation`'s children.
-    Explore { generation: u32 },
+    Explore {
+        /// The generation whose children the mutations make.
+        generation: u32,
+    },
     /// Optimisation run `run` of individual `individual`, made in `generation`.
     Exploit {
+        /// The generation in which the individual was made.
         generation: u32,
+        /// The id of the individual whose weights are optimised.
         individual: u64,
+        /// Which of the individual's optimisation runs.
         run: u32,
     },
 }

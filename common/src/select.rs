@@ -9,12 +9,15 @@ use crate::genome::Genome;
 /// A member of the population: a structure, its optimised weights and their error.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Individual {
+    /// Its id, unique within the run.
     pub id: u64,
     /// The generation whose job optimised it.
     pub generation: u32,
     /// The individual whose mutation made its structure (none for generation 0).
     pub parent: Option<u64>,
+    /// The error of its weights on the task; lower is better.
     pub error: f64,
+    /// Its structure with its optimised weights.
     pub genome: Genome,
 }
 
@@ -22,17 +25,26 @@ pub struct Individual {
 /// replaced by the result's.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Offspring {
+    /// The child's id, which its first kept result takes.
     pub child: u64,
+    /// The optimisation run that gave this result; breaks ties after the id.
     pub run: u32,
+    /// The generation whose job optimised the child.
     pub generation: u32,
+    /// The individual whose mutation made the child's structure (none for generation 0).
     pub parent: Option<u64>,
+    /// The error of the result's weights on the task; lower is better.
     pub error: f64,
+    /// The child's structure with the result's weights.
     pub genome: Genome,
 }
 
+/// The bounds selection keeps to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Limits {
+    /// The most individuals the next population holds.
     pub max_population: usize,
+    /// The most results of one child that are kept (surviving members are not counted).
     pub max_results_per_individual: usize,
 }
 

@@ -25,8 +25,10 @@ pub enum Kernel {
 /// a name that is no kernel.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum KernelError {
+    /// The CPU lacks the named kernel: its name, then the kernels this CPU runs.
     #[error("this CPU cannot run the {0} kernel (it runs: {1})")]
     Unsupported(&'static str, String),
+    /// No kernel has the given name.
     #[error("no kernel is named {0:?} (expected auto, portable, avx2 or avx512)")]
     UnknownName(String),
 }
@@ -35,6 +37,7 @@ impl Kernel {
     /// The concrete kernels, narrowest first.
     pub const CONCRETE: [Kernel; 3] = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512];
 
+    /// The kernel's lower-case name, as given on a command line or in the environment.
     pub fn name(self) -> &'static str {
         match self {
             Kernel::Auto => "auto",

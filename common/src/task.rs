@@ -9,18 +9,29 @@ use crate::optim::Candidates;
 /// Why a task cannot evaluate a controller.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum TaskError {
+    /// The genome's numbers of inputs and outputs are not the task's.
     #[error(
         "the task {task} needs a genome with {inputs} inputs and {outputs} outputs, not {found_inputs} and {found_outputs}"
     )]
     Shape {
+        /// The task's name.
         task: String,
+        /// Inputs the task needs.
         inputs: usize,
+        /// Outputs the task needs.
         outputs: usize,
+        /// The genome's inputs.
         found_inputs: usize,
+        /// The genome's outputs.
         found_outputs: usize,
     },
+    /// A weight is NaN or infinite.
     #[error("parameter {position} is not finite")]
-    NonFiniteParameter { position: usize },
+    NonFiniteParameter {
+        /// The weight's position in the weight vector.
+        position: usize,
+    },
+    /// The network refused the buffers it was given.
     #[error(transparent)]
     Network(#[from] NetworkError),
 }
@@ -45,6 +56,7 @@ pub struct SuccessTest {
     pub long_test_steps: u64,
     /// Generalisation starts succeeded; none when the long test failed.
     pub generalization: Option<u32>,
+    /// Whether the controller passed the test, and so solves the task.
     pub passed: bool,
     /// Control steps the test simulated: the long test's and every generalisation
     /// episode's (none of them counted as evaluations, so reported beside them).
@@ -75,6 +87,7 @@ pub trait Evaluator {
         }
         Ok(())
     }
+    /// How the task decides that a controller solves it; by default, no rule.
     fn success_rule(&self) -> SuccessRule {
         SuccessRule::None
     }
@@ -86,8 +99,11 @@ pub trait Evaluator {
 
 /// A fitness task.
 pub trait Task: Send + Sync {
+    /// The task's name.
     fn name(&self) -> &str;
+    /// Inputs a network for the task reads.
     fn inputs(&self) -> usize;
+    /// Outputs a network for the task gives.
     fn outputs(&self) -> usize;
     /// A stable hash of the task's constants and data, equal across runs and machines.
     fn fingerprint(&self) -> String;
@@ -118,10 +134,18 @@ pub trait Task: Send + Sync {
 /// Why a run's first structure cannot be made for its task.
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
+    /// `initial_self_loop` was asked for on a task without exactly one output.
     #[error("initial_self_loop needs a task with one output; {task} has {outputs}")]
-    SelfLoopOutputs { task: String, outputs: usize },
+    SelfLoopOutputs {
+        /// The task's name.
+        task: String,
+        /// The task's outputs.
+        outputs: usize,
+    },
+    /// `initial_self_loop` was asked for with an output activation other than tanh.
     #[error("initial_self_loop's output is tanh; output_activation is {0:?}")]
     SelfLoopActivation(crate::genome::Activation),
+    /// The first genome could not be made.
     #[error(transparent)]
     Genome(#[from] crate::genome::GenomeError),
 }
@@ -175,6 +199,7 @@ impl Default for Fingerprint {
 }
 
 impl Fingerprint {
+    /// Hashes `bytes` in order.
     pub fn bytes(&mut self, bytes: &[u8]) -> &mut Self {
         for &b in bytes {
             self.0 ^= b as u64;
@@ -183,22 +208,27 @@ impl Fingerprint {
         self
     }
 
+    /// Hashes `s`'s length, then its bytes, so that consecutive strings cannot run together.
     pub fn str(&mut self, s: &str) -> &mut Self {
         self.u64(s.len() as u64).bytes(s.as_bytes())
     }
 
+    /// Hashes `v` as its eight little-endian bytes.
     pub fn u64(&mut self, v: u64) -> &mut Self {
         self.bytes(&v.to_le_bytes())
     }
 
+    /// Hashes `v`'s bit pattern.
     pub fn f64(&mut self, v: f64) -> &mut Self {
         self.u64(v.to_bits())
     }
 
+    /// The hash so far, as 16 hexadecimal digits.
     pub fn hex(&self) -> String {
         format!("{:016x}", self.0)
     }
 
+    /// The hash so far, as a number.
     pub fn value(&self) -> u64 {
         self.0
     }
@@ -209,7 +239,9 @@ impl Fingerprint {
 /// known optimum and larger structures cost a little more. It never runs the network.
 #[derive(Clone, Debug)]
 pub struct QuadraticTask {
+    /// The task's number of inputs (it never runs the network).
     pub inputs: usize,
+    /// The task's number of outputs.
     pub outputs: usize,
 }
 

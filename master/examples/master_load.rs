@@ -23,7 +23,7 @@ use eant_common::optim::Termination;
 use eant_common::servo::{PoseSet, ServoTask};
 use eant_common::task::{QuadraticTask, Task};
 use eant_master::coordinator::CoordinatorService;
-use eant_master::hub::{Hub, HubSettings};
+use eant_master::coordinator::hub::{Hub, HubSettings};
 use eant_proto::PROTOCOL_VERSION;
 use eant_proto::auth::{Bearer, RequireToken};
 use eant_proto::convert::{job_from_wire, result_to_wire};
@@ -200,7 +200,7 @@ fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> ser
         tokio::spawn(
             Server::builder()
                 .add_service(service)
-                .serve_with_incoming(eant_master::cluster::incoming(listener)),
+                .serve_with_incoming(eant_master::modes::cluster::incoming(listener)),
         );
         address
     });

@@ -1,19 +1,21 @@
-//! The EANT master as a library: the gRPC coordinator (`coordinator`, its shared state
-//! `hub`, `scheduler`), checkpoints (`checkpoint`), a run on the cluster (`cluster`) or
-//! in process (`run`), its output files (`reporter`), and the command-line tools. The
-//! `eant-master` binary is a thin front; benchmarks and embedders use these directly.
+//! The EANT master as a library, in four parts:
+//!
+//! - `cli`: the command line ([`cli::main`] with a registry of tasks is a whole master);
+//! - `coordinator`: the gRPC service the workers call (`service`), the state it shares
+//!   with the generation loop (`hub`) and the job queue with its leases (`scheduler`);
+//! - `modes`: a run on the cluster or in process (`run`, `cluster`) and many seeds in
+//!   process (`seeds`);
+//! - `outputs`: a run's files (`reporter`), its checkpoint (`checkpoint`) and how the
+//!   tools read a run directory (`rundir`);
+//! - `tools`: `eval`, `baseline`, `plot`, `table` and `status`.
+//!
+//! The `eant-master` binary is `cli::main(Registry::builtin())`; benchmarks and
+//! embedders use the parts directly.
 
-pub mod checkpoint;
+#![warn(missing_docs)]
+
 pub mod cli;
-pub mod cluster;
 pub mod coordinator;
-pub mod hub;
-pub mod plot;
-pub mod reporter;
-pub mod run;
-pub mod rundir;
-pub mod scheduler;
-pub mod seeds;
-pub mod status;
-pub mod table;
+pub mod modes;
+pub mod outputs;
 pub mod tools;

@@ -10,7 +10,7 @@ use eant_common::explore::Exploration;
 use eant_common::genome::{Genome, MAX_GENES};
 use eant_common::task::{QuadraticTask, Task};
 use eant_master::coordinator::CoordinatorService;
-use eant_master::hub::{Hub, HubSettings};
+use eant_master::coordinator::hub::{Hub, HubSettings};
 use eant_proto::PROTOCOL_VERSION;
 use eant_proto::convert::{job_from_wire, result_to_wire};
 use eant_proto::v1::{self, coordinator_server::Coordinator};

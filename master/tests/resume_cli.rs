@@ -218,7 +218,8 @@ fn untrustworthy_checkpoints_and_differing_settings_are_refused_without_a_change
     let rehashed = |edit: &dyn Fn(&mut serde_json::Value)| {
         let mut document: serde_json::Value = serde_json::from_str(&good).unwrap();
         edit(&mut document["state"]);
-        document["checksum"] = eant_master::checkpoint::checksum(&document["state"]).into();
+        document["checksum"] =
+            eant_master::outputs::checkpoint::checksum(&document["state"]).into();
         serde_json::to_string_pretty(&document).unwrap()
     };
     with(

@@ -8,7 +8,7 @@ use eant_common::exploit::{
 };
 use eant_common::genome::{Activation, Gene, Genome, GenomeError};
 use eant_common::optim::Termination;
-use eant_common::registry::{Registry, RegistryError};
+use eant_common::registry::{Registry, RegistryError, TaskWire};
 use eant_common::task::{SuccessTest, Task};
 
 use crate::v1;
@@ -16,12 +16,29 @@ use crate::v1;
 /// Why a message could not be turned into the engine's types.
 #[derive(Debug, thiserror::Error)]
 pub enum WireError {
+    /// A required field is absent.
     #[error("{field} is missing")]
-    Missing { field: &'static str },
+    Missing {
+        /// The field's name.
+        field: &'static str,
+    },
+    /// A field holds a value the engine cannot take.
     #[error("{field}: {reason}")]
-    Invalid { field: &'static str, reason: String },
+    Invalid {
+        /// The field's name.
+        field: &'static str,
+        /// What is wrong with its value.
+        reason: String,
+    },
+    /// A genome has more genes than the receiver accepts (checked before anything else).
     #[error("the genome has {genes} genes, more than the cap of {cap}")]
-    GenomeTooLarge { genes: usize, cap: usize },
+    GenomeTooLarge {
+        /// The genes the message holds.
+        genes: usize,
+        /// The most genes accepted.
+        cap: usize,
+    },
+    /// A genome's genes break the encoding's rules.
     #[error("the genome breaks the encoding: {0}")]
     Genome(#[from] GenomeError),
 }
@@ -41,18 +58,21 @@ fn activation_to_wire(a: Activation) -> v1::Activation {
     }
 }
 
-/// What a worker needs to build a config's task: its name, and its settings with their
-/// format's version.
+/// A task's wire form as the protocol's `TaskSpec`.
+pub fn task_spec(wire: &TaskWire) -> v1::TaskSpec {
+    v1::TaskSpec {
+        name: wire.name.clone(),
+        settings_version: wire.settings_version,
+        settings: wire.settings.clone(),
+    }
+}
+
+/// What a worker needs to build a config's task, as the protocol's `TaskSpec`.
 pub fn task_to_wire(
     registry: &Registry,
     config: &RunConfig,
 ) -> Result<v1::TaskSpec, RegistryError> {
-    let task = registry.get(&config.task)?;
-    Ok(v1::TaskSpec {
-        name: config.task.clone(),
-        settings_version: task.settings_version(),
-        settings: task.wire_settings(config)?,
-    })
+    Ok(task_spec(&registry.wire(config)?))
 }
 
 /// The task a master's `TaskSpec` names, built by this build's registration of it.
@@ -65,6 +85,7 @@ pub fn task_from_wire(
         .build_from_wire(spec.settings_version, &spec.settings)
 }
 
+/// A genome on the wire: its input and output counts and its genes in order.
 pub fn genome_to_wire(genome: &Genome) -> v1::Genome {
     use v1::gene::Kind;
     let genes = genome
@@ -163,6 +184,7 @@ pub fn genome_from_wire(genome: &v1::Genome, max_genes: usize) -> Result<Genome,
     )?)
 }
 
+/// Exploitation settings on the wire; an unset CMA-ES population or child sigma0 is sent as 0.
 pub fn settings_to_wire(s: &ExploitSettings) -> v1::ExploitSettings {
     v1::ExploitSettings {
         strategy: match s.strategy {
@@ -257,6 +279,7 @@ const TERMINATIONS: [(Termination, v1::Termination); 10] = [
     (Termination::Solved, v1::Termination::Solved),
 ];
 
+/// A run's result on the wire, with its termination, success tests and trace.
 pub fn result_to_wire(r: &RunResult) -> v1::RunResult {
     let termination = TERMINATIONS
         .iter()

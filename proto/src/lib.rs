@@ -1,6 +1,8 @@
 //! Generated types of the `eant.v1` protocol (see `eant.proto`), and their checked
 //! conversions to and from the engine's types.
 
+#![warn(missing_docs)]
+
 pub mod auth;
 pub mod convert;
 pub mod tls;

@@ -6,29 +6,51 @@ use std::path::{Path, PathBuf};
 
 use tonic::transport::{Certificate, ClientTlsConfig, Endpoint, Identity, ServerTlsConfig};
 
+/// Why TLS could not be set up: a file that cannot be read or holds no PEM block, or a
+/// URL whose scheme does not agree with the TLS settings given.
 #[derive(Debug, thiserror::Error)]
 pub enum TlsError {
+    /// A file could not be read.
     #[error("cannot read the {what} {}: {source}", path.display())]
     Read {
+        /// What the file should hold, for the message (e.g. "TLS key").
         what: &'static str,
+        /// The file's path.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// A file holds no PEM block of the expected label.
     #[error("the {what} {} holds no PEM block `-----BEGIN {label}`", path.display())]
     NotPem {
+        /// What the file should hold, for the message (e.g. "TLS key").
         what: &'static str,
+        /// The file's path.
         path: PathBuf,
+        /// The PEM label looked for, e.g. "CERTIFICATE".
         label: &'static str,
     },
+    /// The URL does not parse as an endpoint.
     #[error("{0} is not a valid URL")]
     Url(String),
+    /// The URL is `https://` but no CA was given.
     #[error("{url} is https: give the CA that signed the master's certificate (--tls-ca)")]
-    HttpsWithoutCa { url: String },
+    HttpsWithoutCa {
+        /// The master's URL.
+        url: String,
+    },
+    /// A CA was given but the URL is not `https://`.
     #[error("--tls-ca is given but {url} is not https://")]
-    CaWithoutHttps { url: String },
+    CaWithoutHttps {
+        /// The master's URL.
+        url: String,
+    },
+    /// The endpoint refused the TLS settings.
     #[error("the TLS settings for {url}: {source}")]
     Config {
+        /// The master's URL.
         url: String,
+        /// The transport's error.
         source: tonic::transport::Error,
     },
 }
@@ -70,6 +92,8 @@ impl std::fmt::Debug for ServerTls {
 }
 
 impl ServerTls {
+    /// Reads the PEM certificate chain `cert` and private key `key`, checking each holds
+    /// a PEM block of its kind.
     pub fn from_files(cert: &Path, key: &Path) -> Result<Self, TlsError> {
         Ok(ServerTls {
             cert_pem: read_pem("TLS certificate", cert, "CERTIFICATE")?,
@@ -77,6 +101,7 @@ impl ServerTls {
         })
     }
 
+    /// The server's TLS configuration with this identity.
     pub fn config(&self) -> ServerTlsConfig {
         ServerTlsConfig::new().identity(Identity::from_pem(&self.cert_pem, &self.key_pem))
     }
@@ -91,6 +116,8 @@ pub struct ClientTls {
 }
 
 impl ClientTls {
+    /// Reads the PEM CA certificate `ca`; `domain`, if given, is the name to check the
+    /// master's certificate against.
     pub fn from_file(ca: &Path, domain: Option<String>) -> Result<Self, TlsError> {
         Ok(ClientTls {
             ca_pem: read_pem("TLS CA", ca, "CERTIFICATE")?,

@@ -3,6 +3,8 @@
 //! threads (never on the tokio runtime), heartbeats from an independent task, and
 //! completes. On shutdown it stops pulling, finishes the jobs it holds, and deregisters.
 
+#![warn(missing_docs)]
+
 use std::collections::BTreeSet;
 use std::future::Future;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -28,10 +30,12 @@ mod retry;
 
 use retry::{Backoff, is_transient};
 
+/// What a worker needs to serve a master: where it is, how to reach it, how much to take on.
 #[derive(Clone, Debug)]
 pub struct WorkerOptions {
     /// The master's URL, e.g. `http://127.0.0.1:50051`.
     pub master: String,
+    /// How this worker appears in the master's logs and status.
     pub name: String,
     /// Jobs held at once.
     pub slots: usize,
@@ -202,9 +206,12 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         } else {
             ""
         };
+        // The master's own words, unescaped: they say what to do.
         bail!(
-            "registering with the master at {}{hint}: {status}",
-            options.master
+            "registering with the master at {}{hint}: {:?}: {}",
+            options.master,
+            status.code(),
+            status.message()
         );
     };
     // The id changes if the master drops this worker as lost and it registers again.

@@ -224,6 +224,7 @@ fn exp_negative_dd(a: f64) -> (f64, f64) {
 /// FMA does. SIMD kernels with FMA take [`FusedProduct`] (a dozen operations fewer per
 /// quotient); the baseline target and scalar code take [`SeparateProducts`].
 pub trait ExactResidual {
+    /// n − q·d rounded once (exact in the conditions above).
     fn residual(n: f64, q: f64, d: f64) -> f64;
 }
 

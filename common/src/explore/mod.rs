@@ -20,46 +20,94 @@ use check::check_snapshot;
 /// Why the exploration could not take a step.
 #[derive(Debug, thiserror::Error)]
 pub enum ExploreError {
+    /// The run's configuration is invalid.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A generation's jobs are still open, so no new jobs or snapshot can be made.
     #[error("generation {generation} is still open: finish it before asking for more jobs")]
-    GenerationOpen { generation: u32 },
+    GenerationOpen {
+        /// The open generation.
+        generation: u32,
+    },
+    /// Results, a failure or a finish arrived while no generation's jobs were open.
     #[error("no generation is open")]
     NoGenerationOpen,
+    /// The run has met a stopping rule, so it hands out no more jobs.
     #[error("the run has finished")]
     Finished,
+    /// Results or a failure for an individual that has no job in the open generation.
     #[error("generation {generation} has no job for individual {individual}")]
-    UnknownJob { generation: u32, individual: u64 },
+    UnknownJob {
+        /// The open generation.
+        generation: u32,
+        /// The individual named.
+        individual: u64,
+    },
+    /// The job already has its results (or was given up).
     #[error("individual {individual} already has its results")]
-    DuplicateResults { individual: u64 },
+    DuplicateResults {
+        /// The job's individual.
+        individual: u64,
+    },
+    /// A job's results are not what its runs could return (wrong runs, weights or error).
     #[error("individual {individual}: {reason}")]
-    BadResult { individual: u64, reason: String },
+    BadResult {
+        /// The job's individual.
+        individual: u64,
+        /// What is wrong with the results.
+        reason: String,
+    },
+    /// The generation was finished before every job had its results.
     #[error("generation {generation}: {missing} of its jobs have no results yet")]
-    Incomplete { generation: u32, missing: usize },
+    Incomplete {
+        /// The open generation.
+        generation: u32,
+        /// How many of its jobs have no results.
+        missing: usize,
+    },
+    /// Selection kept no individual, because every job of the generation failed.
     #[error("generation {generation} ended with no individual: every job failed")]
-    NoSurvivors { generation: u32 },
+    NoSurvivors {
+        /// The generation that ended empty.
+        generation: u32,
+    },
+    /// Mutating an individual into a child failed.
     #[error("making a child of individual {parent}: {source}")]
     Mutation {
+        /// The individual being mutated.
         parent: u64,
+        /// The mutation's error.
         #[source]
         source: MutationError,
     },
+    /// A result's weights could not be put into its job's structure.
     #[error("individual {individual}: {source}")]
     Genome {
+        /// The job's individual.
         individual: u64,
+        /// The genome's error.
         #[source]
         source: GenomeError,
     },
+    /// The snapshot is not one this configuration and initial structure could produce;
+    /// the message says why.
     #[error("the saved state cannot be resumed: {0}")]
     BadSnapshot(String),
+    /// The success test of the generation's best failed to run.
     #[error("generation {generation}: the success test of its best: {source}")]
     Test {
+        /// The generation being finished.
         generation: u32,
+        /// The task's error.
         #[source]
         source: TaskError,
     },
+    /// A success test was asked for, but the task has none.
     #[error("generation {generation}: the task has no success test to end it with")]
-    NoSuccessTest { generation: u32 },
+    NoSuccessTest {
+        /// The generation being finished.
+        generation: u32,
+    },
 }
 
 /// The exploration's whole state between two generations: with the run's configuration
@@ -84,14 +132,19 @@ pub struct Snapshot {
 /// The first controller that solved the task, and what reaching it cost.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Solution {
+    /// The generation whose job found it.
     pub generation: u32,
+    /// The id of the individual whose job found it.
     pub individual: u64,
+    /// The run of that job that found it.
     pub run: u32,
     /// The structure with the solving weights.
     pub genome: Genome,
+    /// The error of the solving weights on the task.
     pub error: f64,
     /// The success test it passed (tested tasks only).
     pub test: Option<SuccessTest>,
+    /// What reaching it cost in evaluations, counted three ways.
     pub counts: SolutionCounts,
     /// Every evaluation the engine made, to the end of the solving generation.
     pub fevals_to_generation_end: u64,
@@ -100,16 +153,25 @@ pub struct Solution {
 /// What one generation did, for logs and `generations.jsonl`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct GenerationReport {
+    /// The generation that finished.
     pub generation: u32,
+    /// The error of the new population's best individual.
     pub best_error: f64,
+    /// The median error of the new population.
     pub median_error: f64,
+    /// The id of the new population's best individual.
     pub best_id: u64,
+    /// Neurons in the best individual's structure.
     pub best_neurons: usize,
+    /// Weights in the best individual's structure.
     pub best_weights: usize,
+    /// Individuals in the new population.
     pub population: usize,
+    /// The generation's jobs (one per new structure).
     pub jobs: usize,
     /// Evaluations of this generation's jobs, and of the whole run so far.
     pub generation_fevals: u64,
+    /// Evaluations of the whole run so far, this generation's included.
     pub fevals: u64,
     /// Success tests of this generation's runs (tasks with a success test only).
     #[serde(skip_serializing_if = "TestCounts::is_empty")]
@@ -130,9 +192,13 @@ pub struct GenerationReport {
 /// every point fit `genome`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunTrace {
+    /// The id of the individual whose job made the run.
     pub individual: u64,
+    /// The run's index within its job.
     pub run: u32,
+    /// The job's structure, with the weights it started from.
     pub genome: Genome,
+    /// The run's best so far at each checkpoint it passed, then at its end.
     pub points: Vec<TracePoint>,
 }
 
@@ -230,6 +296,7 @@ impl Exploration {
         })
     }
 
+    /// The run's configuration.
     pub fn config(&self) -> &RunConfig {
         &self.config
     }
@@ -244,6 +311,7 @@ impl Exploration {
         self.fevals
     }
 
+    /// Whether a stopping rule has ended the run, so no more jobs are handed out.
     pub fn is_finished(&self) -> bool {
         self.finished
     }

@@ -11,14 +11,28 @@ pub const FORMAT: &str = "eant-genome/1";
 /// Why a JSON document is not a genome.
 #[derive(Debug, thiserror::Error)]
 pub enum JsonError {
+    /// The text is not JSON, or not of the document's shape (unknown or missing fields,
+    /// wrong types).
     #[error("not valid genome JSON: {0}")]
     Syntax(#[from] serde_json::Error),
+    /// The document has no format tag.
     #[error("the document has no \"format\" field; expected \"{FORMAT}\"")]
     MissingFormat,
+    /// The document's format tag is not [`FORMAT`].
     #[error("unknown genome format \"{found}\"; this build reads \"{FORMAT}\"")]
-    UnknownFormat { found: String },
+    UnknownFormat {
+        /// The tag found (a tag that is not a string, as its JSON text).
+        found: String,
+    },
+    /// A gene names no kind or more than one, or lacks its weight (or a bias has both).
     #[error("gene {gene}: {problem}")]
-    Gene { gene: usize, problem: String },
+    Gene {
+        /// The gene's index in the document, from 0.
+        gene: usize,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// The genes break a rule of the encoding (too many genes among them).
     #[error("invalid genome: {0}")]
     Invalid(#[from] GenomeError),
 }

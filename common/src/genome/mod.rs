@@ -16,12 +16,16 @@ pub use validate::{GenomeError, Layout, MAX_GENES, Rule};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Activation {
+    /// The identity.
     Linear,
+    /// The hyperbolic tangent.
     Tanh,
+    /// The logistic function 1 / (1 + e^(−x)).
     Sigmoid,
 }
 
 impl Activation {
+    /// The function at `x`, computed with [`crate::detmath`] so every machine gets the same bits.
     #[inline]
     pub fn apply(self, x: f64) -> f64 {
         match self {
@@ -31,6 +35,7 @@ impl Activation {
         }
     }
 
+    /// The lower-case name used in genome JSON: `linear`, `tanh` or `sigmoid`.
     pub fn name(self) -> &'static str {
         match self {
             Activation::Linear => "linear",
@@ -39,6 +44,7 @@ impl Activation {
         }
     }
 
+    /// The activation called `name` (as [`Self::name`] gives it), if any.
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "linear" => Some(Activation::Linear),
@@ -57,22 +63,45 @@ pub type NeuronId = u32;
 pub enum Gene {
     /// Pops `inputs` values, sums them, applies `activation`; pushes value × `weight`.
     Neuron {
+        /// The neuron's id, unique in the genome.
         id: NeuronId,
+        /// How many child subtrees it has (at least 1).
         inputs: u32,
+        /// Its transfer function.
         activation: Activation,
+        /// The factor on its pushed value; an output neuron's is never read or optimised.
         weight: f64,
     },
     /// Pushes input `index` × `weight`.
-    Input { index: u32, weight: f64 },
+    Input {
+        /// The index into the task's input vector.
+        index: u32,
+        /// The factor on the input.
+        weight: f64,
+    },
     /// Pushes 1.0 × `weight`.
-    Bias { weight: f64 },
+    Bias {
+        /// The bias value pushed.
+        weight: f64,
+    },
     /// Pushes the source neuron's value at this step × `weight`.
-    Forward { source: NeuronId, weight: f64 },
+    Forward {
+        /// The id of the neuron read; it must lie deeper than the neuron this gene feeds.
+        source: NeuronId,
+        /// The jumper's own factor (the source's weight is not used).
+        weight: f64,
+    },
     /// Pushes the source neuron's value at the previous step × `weight`.
-    Recurrent { source: NeuronId, weight: f64 },
+    Recurrent {
+        /// The id of the neuron read (any neuron, the fed one included).
+        source: NeuronId,
+        /// The jumper's own factor (the source's weight is not used).
+        weight: f64,
+    },
 }
 
 impl Gene {
+    /// The gene's weight, whatever its kind.
     pub fn weight(&self) -> f64 {
         match *self {
             Gene::Neuron { weight, .. }
@@ -93,6 +122,7 @@ impl Gene {
         }
     }
 
+    /// Whether this is a neuron gene.
     pub fn is_neuron(&self) -> bool {
         matches!(self, Gene::Neuron { .. })
     }
@@ -240,34 +270,42 @@ impl Genome {
         Genome::new(inputs, outputs, genes)
     }
 
+    /// The number of task inputs it reads.
     pub fn inputs(&self) -> usize {
         self.inputs
     }
 
+    /// The number of outputs (its root neurons).
     pub fn outputs(&self) -> usize {
         self.outputs
     }
 
+    /// The genes, in prefix order.
     pub fn genes(&self) -> &[Gene] {
         &self.genes
     }
 
+    /// The structure derived at validation: each gene's parent, depth and subtree end.
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
 
+    /// The number of genes.
     pub fn len(&self) -> usize {
         self.genes.len()
     }
 
+    /// Whether the genome has no genes.
     pub fn is_empty(&self) -> bool {
         self.genes.is_empty()
     }
 
+    /// The number of neuron genes, outputs included.
     pub fn neuron_count(&self) -> usize {
         self.genes.iter().filter(|g| g.is_neuron()).count()
     }
 
+    /// Whether any gene is a recurrent jumper, so the network has memory between steps.
     pub fn has_recurrent(&self) -> bool {
         self.genes
             .iter()

@@ -27,15 +27,21 @@ pub enum MutationOp {
 /// sub-networks and forward jumpers only.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MutationSettings {
+    /// Whether [`MutationOp::AddSubnetwork`] is on.
     pub add_subnetwork: bool,
+    /// Whether [`MutationOp::AddForwardJumper`] is on.
     pub add_forward_jumper: bool,
+    /// Whether [`MutationOp::AddRecurrentJumper`] is on.
     pub add_recurrent_jumper: bool,
+    /// Whether [`MutationOp::RemoveConnection`] is on.
     pub remove_connection: bool,
+    /// Whether [`MutationOp::AddBias`] is on.
     pub add_bias: bool,
     /// Probability that a new hidden neuron is fed by each input (at least one is chosen).
     pub new_neuron_input_fraction: f64,
     /// Initial incoming weights of a new neuron are uniform in ±this.
     pub new_neuron_weight_range: f64,
+    /// The transfer function of a new hidden neuron (tanh by default).
     pub new_neuron_activation: Activation,
 }
 
@@ -93,18 +99,32 @@ impl MutationSettings {
 /// Why a mutation could not be made.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum MutationError {
+    /// A setting (or the mutation rate) is outside its allowed range.
     #[error("mutation setting {name} = {value} is outside {allowed}")]
     Setting {
+        /// The setting's name, as in the configuration.
         name: &'static str,
+        /// The value given.
         value: f64,
+        /// The allowed range, in interval notation.
         allowed: &'static str,
     },
+    /// The target gene index is not a neuron (or lies beyond the genome).
     #[error("gene {gene} is not a neuron; structural mutations target neurons")]
-    NotANeuron { gene: usize },
+    NotANeuron {
+        /// The target gene index.
+        gene: usize,
+    },
+    /// Every operator is switched off.
     #[error("no structural mutation operator is enabled")]
     NoOperatorEnabled,
+    /// No enabled operator applies to any neuron, so no child can differ from its parent.
     #[error("none of the enabled operators ({ops}) applies to any neuron of this genome")]
-    NothingApplicable { ops: String },
+    NothingApplicable {
+        /// The enabled operators' names, comma-separated.
+        ops: String,
+    },
+    /// A mutation produced a genome that fails validation: a bug in an operator.
     #[error("a mutation produced an invalid genome (a bug): {0}")]
     Broken(#[from] GenomeError),
 }
@@ -112,7 +132,9 @@ pub enum MutationError {
 /// A change that was made, for logs and tests.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct AppliedMutation {
+    /// The operator applied.
     pub op: MutationOp,
+    /// The id of the neuron it was applied to.
     pub target: NeuronId,
 }
 

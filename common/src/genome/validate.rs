@@ -40,6 +40,7 @@ pub enum Rule {
 }
 
 impl Rule {
+    /// The rule's kebab-case name, which error messages give.
     pub fn name(self) -> &'static str {
         match self {
             Rule::SizeLimit => "size-limit",
@@ -67,84 +68,155 @@ impl fmt::Display for Rule {
 /// Why a genome (or a weight vector for it) is not acceptable.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum GenomeError {
+    /// More genes than [`MAX_GENES`].
     #[error(
         "rule {}: the genome has {count} genes, more than the limit of {max}",
         Rule::SizeLimit
     )]
-    TooManyGenes { count: usize, max: usize },
+    TooManyGenes {
+        /// How many genes the genome has.
+        count: usize,
+        /// The limit, [`MAX_GENES`].
+        max: usize,
+    },
+    /// The task has no input or no output.
     #[error(
         "rule {}: a genome needs at least one input and one output (got {inputs} inputs, {outputs} outputs)",
         Rule::TaskShape
     )]
-    TaskShape { inputs: usize, outputs: usize },
+    TaskShape {
+        /// The number of task inputs given.
+        inputs: usize,
+        /// The number of task outputs given.
+        outputs: usize,
+    },
+    /// A neuron declares 0 inputs.
     #[error(
         "gene {gene}: rule {}: neuron {id} consumes 0 genes; a neuron needs at least one input",
         Rule::NeuronHasInputs
     )]
-    NeuronWithoutInputs { gene: usize, id: NeuronId },
+    NeuronWithoutInputs {
+        /// The neuron's gene index.
+        gene: usize,
+        /// The neuron's id.
+        id: NeuronId,
+    },
+    /// The genome ends before a neuron has all the children it declares.
     #[error(
         "gene {gene}: rule {}: neuron {id} declares {expected} inputs but only {found} genes follow it",
         Rule::ChildCount
     )]
     MissingChildren {
+        /// The neuron's gene index.
         gene: usize,
+        /// The neuron's id.
         id: NeuronId,
+        /// The children it declares (its `inputs`).
         expected: u32,
+        /// The children it has before the genome ends.
         found: u32,
     },
+    /// Two neurons share an id.
     #[error(
         "gene {gene}: rule {}: neuron id {id} is already used by gene {first}",
         Rule::UniqueIds
     )]
     DuplicateId {
+        /// The gene index of the later neuron.
         gene: usize,
+        /// The shared id.
         id: NeuronId,
+        /// The gene index of the first neuron with that id.
         first: usize,
     },
+    /// An input gene addresses an input the task does not have.
     #[error(
         "gene {gene}: rule {}: input {index} does not exist (the genome has {inputs} inputs)",
         Rule::InputInRange
     )]
     InputOutOfRange {
+        /// The input gene's index.
         gene: usize,
+        /// The input it addresses.
         index: u32,
+        /// The task's number of inputs.
         inputs: usize,
     },
+    /// A jumper's source is not the id of a neuron in the genome.
     #[error(
         "gene {gene}: rule {}: jumper source {id} is not a neuron of the genome",
         Rule::SourceExists
     )]
-    UnknownSource { gene: usize, id: NeuronId },
+    UnknownSource {
+        /// The jumper's gene index.
+        gene: usize,
+        /// The source id it names.
+        id: NeuronId,
+    },
+    /// A forward jumper's source is not deeper than the neuron it feeds.
     #[error(
         "gene {gene}: rule {}: forward jumper from neuron {from} (depth {from_depth}) into neuron {target} (depth {target_depth}); the source must be deeper",
         Rule::ForwardDeeper
     )]
     ForwardNotDeeper {
+        /// The forward jumper's gene index.
         gene: usize,
+        /// The id of the jumper's source neuron.
         from: NeuronId,
+        /// The source's depth.
         from_depth: u32,
+        /// The id of the neuron the jumper feeds.
         target: NeuronId,
+        /// That neuron's depth.
         target_depth: u32,
     },
+    /// A gene other than a neuron stands at the top level, where only outputs may.
     #[error(
         "gene {gene}: rule {}: a {kind} gene stands at the top level, where only output neurons may (does a neuron before it have more children than it declares?)",
         Rule::OnlyNeuronsAreOutputs
     )]
-    NotANeuronAtTop { gene: usize, kind: &'static str },
+    NotANeuronAtTop {
+        /// The gene's index.
+        gene: usize,
+        /// The gene's kind: `input`, `bias`, `forward` or `recurrent`.
+        kind: &'static str,
+    },
+    /// The number of output neurons differs from the task's outputs.
     #[error(
         "rule {}: the genome has {found} output neurons, the task {expected}",
         Rule::OutputCount
     )]
-    OutputCount { expected: usize, found: usize },
+    OutputCount {
+        /// The task's outputs.
+        expected: usize,
+        /// The genome's top-level neurons.
+        found: usize,
+    },
+    /// A gene's weight is NaN or infinite.
     #[error(
         "gene {gene}: rule {}: weight {weight} is not finite",
         Rule::FiniteWeights
     )]
-    NonFiniteWeight { gene: usize, weight: f64 },
+    NonFiniteWeight {
+        /// The gene's index.
+        gene: usize,
+        /// The weight.
+        weight: f64,
+    },
+    /// An entry of a weight vector given to `set_weights` is NaN or infinite.
     #[error("rule {}: parameter {position} is not finite", Rule::FiniteWeights)]
-    NonFiniteParameter { position: usize },
+    NonFiniteParameter {
+        /// The entry's index in the weight vector.
+        position: usize,
+    },
+    /// A weight vector given to `set_weights` has the wrong length.
     #[error("rule {}: expected {expected} weights, got {found}", Rule::WeightCount)]
-    WeightCount { expected: usize, found: usize },
+    WeightCount {
+        /// The genome's number of optimisable weights.
+        expected: usize,
+        /// The vector's length.
+        found: usize,
+    },
 }
 
 impl GenomeError {
@@ -198,10 +270,12 @@ pub struct Layout {
 }
 
 impl Layout {
+    /// Gene index of gene `gene`'s parent neuron; `None` for an output.
     pub fn parent(&self, gene: usize) -> Option<usize> {
         self.parent[gene].map(|p| p as usize)
     }
 
+    /// The number of neuron ancestors of gene `gene`: 0 for an output.
     pub fn depth(&self, gene: usize) -> u32 {
         self.depth[gene]
     }
@@ -216,6 +290,7 @@ impl Layout {
         &self.roots
     }
 
+    /// Gene index of the neuron with id `id`, if the genome has one.
     pub fn index_of(&self, id: NeuronId) -> Option<usize> {
         self.index_of_id.get(&id).copied()
     }
@@ -234,6 +309,7 @@ impl Layout {
         })
     }
 
+    /// The largest neuron id in the genome, if it has a neuron.
     pub fn max_id(&self) -> Option<NeuronId> {
         self.index_of_id.keys().next_back().copied()
     }

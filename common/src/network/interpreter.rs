@@ -17,6 +17,7 @@ pub struct Interpreter<'g> {
 }
 
 impl<'g> Interpreter<'g> {
+    /// An interpreter for `genome` from a fresh state: every previous value is 0.
     pub fn new(genome: &'g Genome) -> Self {
         let n = genome.len();
         Interpreter {

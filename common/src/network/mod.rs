@@ -12,26 +12,49 @@ pub use interpreter::Interpreter;
 /// A mismatch between a network and the buffers it is given.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum NetworkError {
+    /// An input vector's length is not the network's number of inputs.
     #[error("the network has {expected} inputs, got an input vector of length {found}")]
-    InputLength { expected: usize, found: usize },
-    #[error("a batch of {lanes} lanes for {inputs} inputs needs {expected} values, got {found}")]
-    BatchShape {
-        inputs: usize,
-        lanes: usize,
+    InputLength {
+        /// Inputs the network has.
         expected: usize,
+        /// Length of the input vector given.
         found: usize,
     },
+    /// A batch's inputs are not the workspace's inputs × lanes values.
+    #[error("a batch of {lanes} lanes for {inputs} inputs needs {expected} values, got {found}")]
+    BatchShape {
+        /// Inputs of the network.
+        inputs: usize,
+        /// Lanes of the workspace.
+        lanes: usize,
+        /// Values needed: inputs × lanes.
+        expected: usize,
+        /// Values given.
+        found: usize,
+    },
+    /// A weight vector's length is not the network's number of parameters.
     #[error("the network has {expected} parameters, got {found}")]
-    ParameterCount { expected: usize, found: usize },
+    ParameterCount {
+        /// Parameters the network takes.
+        expected: usize,
+        /// Length of the weight vector given.
+        found: usize,
+    },
+    /// A workspace was stepped before `prepare` gave it this network's weights.
     #[error("the workspace has no weights yet: prepare it first")]
     NotPrepared,
+    /// A workspace was made for another network or another number of lanes.
     #[error(
         "the workspace was made for {ws_neurons} neurons × {ws_lanes} lanes, not {neurons} × {lanes}"
     )]
     WorkspaceShape {
+        /// Neurons the workspace was made for.
         ws_neurons: usize,
+        /// Lanes the workspace has.
         ws_lanes: usize,
+        /// Neurons of the network it was used with.
         neurons: usize,
+        /// Lanes that network's call needs.
         lanes: usize,
     },
 }

@@ -13,6 +13,7 @@ use super::{
 };
 use crate::detmath::exp;
 
+/// What a self-adaptive ES run may be told: population, generations, step-size floor, stops.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EsSettings {
@@ -44,6 +45,7 @@ impl Default for EsSettings {
 }
 
 impl EsSettings {
+    /// Checks every setting, naming the first that is out of range.
     pub fn validate(&self) -> Result<(), OptimError> {
         let setting = |name, reason: String| Err(OptimError::Setting { name, reason });
         if self.population_factor == 0 {
@@ -130,10 +132,12 @@ impl SelfAdaptiveEs {
         })
     }
 
+    /// λ, offspring per generation.
     pub fn population(&self) -> usize {
         self.lambda
     }
 
+    /// μ, the parents each generation's selection keeps.
     pub fn parents(&self) -> usize {
         self.mu
     }

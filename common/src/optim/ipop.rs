@@ -8,10 +8,13 @@ use serde::{Deserialize, Serialize};
 use super::cmaes::default_lambda;
 use super::{Best, Candidates, Cmaes, CmaesSettings, OptimError, Optimizer, Termination};
 
+/// How IPOP restarts; each run's own settings are a `CmaesSettings`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IpopSettings {
+    /// The most restarts after the first run.
     pub max_restarts: u32,
+    /// The factor by which each restart multiplies the population (at least 2).
     pub population_growth: usize,
     /// A budget over all restarts; each restart also keeps its own `max_fevals`.
     pub max_total_fevals: Option<u64>,
@@ -30,9 +33,13 @@ impl Default for IpopSettings {
 /// One finished restart.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RestartSummary {
+    /// λ, that run's candidates per iteration.
     pub population: usize,
+    /// Evaluations that run spent.
     pub fevals: u64,
+    /// That run's best fitness (infinite if it has none).
     pub best_f: f64,
+    /// Why that run stopped.
     pub termination: Termination,
 }
 
@@ -52,6 +59,8 @@ pub struct Ipop {
 }
 
 impl Ipop {
+    /// IPOP from `x0` with step size `sigma0`, drawing from `rng`; the first run takes
+    /// `settings` as given. Fails when `population_growth` is below 2 or that run cannot start.
     pub fn new(
         x0: &[f64],
         sigma0: f64,

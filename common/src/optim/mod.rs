@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 pub enum Termination {
     /// The next iteration would exceed the evaluation budget.
     MaxFevals,
+    /// The iteration count reached `max_iterations`.
     MaxIterations,
     /// An evaluated point reached the target fitness.
     TargetF,
@@ -44,6 +45,7 @@ pub enum Termination {
 }
 
 impl Termination {
+    /// The criterion's name, as serialised (e.g. `max_fevals`).
     pub fn name(self) -> &'static str {
         match self {
             Self::MaxFevals => "max_fevals",
@@ -69,22 +71,49 @@ impl std::fmt::Display for Termination {
 /// What an optimiser refuses.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum OptimError {
+    /// A setting is out of range.
     #[error("invalid setting {name}: {reason}")]
-    Setting { name: &'static str, reason: String },
+    Setting {
+        /// The setting's name.
+        name: &'static str,
+        /// Why it was refused: what the value must be.
+        reason: String,
+    },
+    /// The start point has no coordinates.
     #[error("the start point must have at least one coordinate")]
     EmptyStart,
+    /// A coordinate of the start point is NaN or infinite.
     #[error("coordinate {index} of the start point is not finite")]
-    NonFiniteStart { index: usize },
+    NonFiniteStart {
+        /// The coordinate's position.
+        index: usize,
+    },
+    /// `tell` was given a different number of fitness values than candidates asked.
     #[error("tell expects {expected} fitness values, one per asked candidate, got {found}")]
-    FitnessCount { expected: usize, found: usize },
+    FitnessCount {
+        /// Candidates asked.
+        expected: usize,
+        /// Fitness values given.
+        found: usize,
+    },
+    /// A fitness value given to `tell` is NaN or infinite.
     #[error("fitness {index} is {value}, not a finite number")]
-    NonFiniteFitness { index: usize, value: f64 },
+    NonFiniteFitness {
+        /// The candidate's position in the iteration.
+        index: usize,
+        /// The value given.
+        value: f64,
+    },
+    /// `tell` was called with no candidates asked.
     #[error("tell was called without a preceding ask")]
     TellWithoutAsk,
+    /// `ask` was called after the optimiser stopped, for the reason given.
     #[error("the optimiser has stopped ({0}); it asks no more candidates")]
     Stopped(Termination),
+    /// A snapshot was asked for while asked candidates await `tell`.
     #[error("a snapshot is taken between iterations, not while asked candidates await tell")]
     PendingAsk,
+    /// A snapshot to resume has parts that are malformed or do not fit together.
     #[error("corrupt optimiser snapshot: {0}")]
     CorruptSnapshot(String),
 }
@@ -111,18 +140,22 @@ impl Candidates {
         (dim > 0 && points.len().is_multiple_of(dim)).then_some(Self { dim, points })
     }
 
+    /// Coordinates of each point.
     pub fn dim(&self) -> usize {
         self.dim
     }
 
+    /// The number of points.
     pub fn len(&self) -> usize {
         self.points.len() / self.dim.max(1)
     }
 
+    /// Whether there are no points.
     pub fn is_empty(&self) -> bool {
         self.points.is_empty()
     }
 
+    /// Point `k`; panics when there is no such point.
     pub fn get(&self, k: usize) -> &[f64] {
         &self.points[k * self.dim..][..self.dim]
     }
@@ -131,6 +164,7 @@ impl Candidates {
         &mut self.points[k * self.dim..][..self.dim]
     }
 
+    /// Every point, in order.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = &[f64]> {
         self.points.chunks_exact(self.dim)
     }
@@ -139,7 +173,9 @@ impl Candidates {
 /// The best point evaluated so far and its fitness.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Best {
+    /// The point.
     pub x: Vec<f64>,
+    /// Its fitness.
     pub f: f64,
 }
 
@@ -159,6 +195,7 @@ impl Best {
 
 /// One step at a time: `ask` for candidates, evaluate them anywhere, `tell` their fitness.
 pub trait Optimizer {
+    /// Coordinates of each candidate: the dimension of the search space.
     fn dim(&self) -> usize;
     /// The next iteration's candidates. Fails once the optimiser has stopped.
     fn ask(&mut self) -> Result<&Candidates, OptimError>;
@@ -166,8 +203,11 @@ pub trait Optimizer {
     fn tell(&mut self, fitness: &[f64]) -> Result<(), OptimError>;
     /// Why the optimiser stopped, once it has.
     fn stopped(&self) -> Option<Termination>;
+    /// The best point evaluated so far; none before the first `tell`.
     fn best(&self) -> Option<&Best>;
+    /// Evaluations told so far.
     fn fevals(&self) -> u64;
+    /// Iterations completed, one per `tell`.
     fn iterations(&self) -> u64;
     /// Candidates the next `ask` returns.
     fn lambda(&self) -> usize;
@@ -257,18 +297,25 @@ fn ranking(fitness: &[f64], order: &mut Vec<usize>) {
 /// The result of a finished optimisation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
+    /// The best point evaluated.
     pub x: Vec<f64>,
+    /// Its fitness.
     pub f: f64,
+    /// Evaluations spent.
     pub fevals: u64,
+    /// Iterations run.
     pub iterations: u64,
+    /// Why the optimisation stopped.
     pub termination: Termination,
 }
 
 /// Why `minimise` could not finish.
 #[derive(Debug, thiserror::Error)]
 pub enum MinimiseError<E> {
+    /// The optimiser refused a call.
     #[error(transparent)]
     Optim(#[from] OptimError),
+    /// The objective function returned an error for a candidate.
     #[error("the objective failed: {0}")]
     Objective(E),
 }

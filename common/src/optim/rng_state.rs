@@ -7,17 +7,20 @@ use serde::{Deserialize, Serialize};
 
 use super::OptimError;
 
+/// A ChaCha8 generator's exact position: its seed, stream and word position.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RngState {
     /// The 32-byte key, as 64 hexadecimal digits.
     pub seed: String,
+    /// The generator's stream number.
     pub stream: u64,
     /// Position in 32-bit words, as a decimal string (it is a u128, beyond JSON numbers).
     pub word_pos: String,
 }
 
 impl RngState {
+    /// The position of `rng`.
     pub fn of(rng: &ChaCha8Rng) -> Self {
         Self {
             seed: rng.get_seed().iter().map(|b| format!("{b:02x}")).collect(),
@@ -26,6 +29,7 @@ impl RngState {
         }
     }
 
+    /// A generator at this position; refuses a malformed seed or word position.
     pub fn restore(&self) -> Result<ChaCha8Rng, OptimError> {
         let corrupt = |what: &str| OptimError::CorruptSnapshot(format!("rng {what}"));
         if self.seed.len() != 64 || !self.seed.bytes().all(|b| b.is_ascii_hexdigit()) {

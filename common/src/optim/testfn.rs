@@ -5,16 +5,21 @@
 
 use std::f64::consts::PI;
 
+/// A reference test function; each has its minimum 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Function {
+    /// f = Σ xᵢ².
     Sphere,
     /// Condition 1e6: fᵢ = 10^(6(i−1)/(n−1))·xᵢ².
     Ellipsoid,
+    /// f = Σ 100(xᵢ₊₁ − xᵢ²)² + (1 − xᵢ)², minimal at x = (1, …, 1).
     Rosenbrock,
+    /// f = 10n + Σ (xᵢ² − 10 cos 2πxᵢ), with a grid of local minima.
     Rastrigin,
 }
 
 impl Function {
+    /// Every function, in declaration order.
     pub const ALL: [Function; 4] = [
         Function::Sphere,
         Function::Ellipsoid,
@@ -22,6 +27,7 @@ impl Function {
         Function::Rastrigin,
     ];
 
+    /// The function's lower-case name, e.g. `sphere`.
     pub fn name(self) -> &'static str {
         match self {
             Function::Sphere => "sphere",
@@ -32,6 +38,7 @@ impl Function {
     }
 }
 
+/// The value of `function` at `x`.
 pub fn evaluate(function: Function, x: &[f64]) -> f64 {
     let n = x.len();
     match function {

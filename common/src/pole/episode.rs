@@ -51,6 +51,7 @@ impl Observe {
 
 /// A policy with memory: `reset` before every episode, then one `act` per step.
 pub trait Controller {
+    /// Called before every episode: forgets any state (a recurrent network's) from the last.
     fn reset(&mut self);
     /// The network's output y for these inputs; the task maps it to o = (y + 1)/2.
     fn act(&mut self, inputs: &[f64]) -> f64;

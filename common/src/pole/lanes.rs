@@ -145,13 +145,16 @@ pub struct SideBySide {
 /// [`run_episode`](super::run_episode) would end it.
 #[derive(Clone, Copy, Debug)]
 pub struct Batch<'p> {
+    /// The system every episode simulates.
     pub physics: &'p Physics,
+    /// The most steps of each episode.
     pub max_steps: u64,
     /// Keep Gruau's jiggle window (DPNV's fitness episodes).
     pub track_jiggle: bool,
     /// The first job (in job order) to balance all `max_steps` ends the batch: later jobs
     /// are not counted, as a one-by-one loop that stops there would not run them.
     pub stop_at_first_solver: bool,
+    /// Which implementation of the network's hot loop to run.
     pub kernel: Kernel,
 }
 

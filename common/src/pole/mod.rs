@@ -41,6 +41,7 @@ pub enum PoleKind {
 }
 
 impl PoleKind {
+    /// The benchmark's registered name: `sp`, `dpv` or `dpnv`.
     pub fn name(self) -> &'static str {
         match self {
             PoleKind::Sp => "sp",
@@ -56,6 +57,7 @@ impl PoleKind {
             .find(|k| k.name() == name)
     }
 
+    /// What the benchmark's controller observes of the state.
     pub fn observe(self) -> Observe {
         match self {
             PoleKind::Sp => Observe::SinglePole,
@@ -89,9 +91,12 @@ pub struct Assessment {
     pub fitness: f64,
     /// The error the method minimises.
     pub error: f64,
+    /// Whether it solves the task: the success test passed (DPNV), or every step of
+    /// the fitness episode balanced (SP, DPV).
     pub solved: bool,
     /// DPNV only: the success test.
     pub long_test_steps: Option<u64>,
+    /// DPNV only: generalisation starts succeeded; none when the long test failed.
     pub generalization: Option<u32>,
 }
 
@@ -109,6 +114,8 @@ pub struct PoleTask {
 const MIN_GRUAU: f64 = 1e-4;
 
 impl PoleTask {
+    /// The benchmark `kind` with `settings`: its physics, DPNV's generalisation starts and
+    /// the task's fingerprint.
     pub fn new(kind: PoleKind, settings: PoleSettings) -> Self {
         let physics = match kind {
             PoleKind::Sp => Physics::single_pole(),
@@ -168,14 +175,17 @@ impl PoleTask {
         }
     }
 
+    /// Which benchmark this is.
     pub fn kind(&self) -> PoleKind {
         self.kind
     }
 
+    /// The switches the task was made with.
     pub fn settings(&self) -> PoleSettings {
         self.settings
     }
 
+    /// The cart-pole system the task simulates.
     pub fn physics(&self) -> &Physics {
         &self.physics
     }
@@ -283,6 +293,7 @@ pub struct CompiledController<'n> {
 }
 
 impl<'n> CompiledController<'n> {
+    /// `net` with the weights `params` on one lane; refused when `params` does not fit it.
     pub fn new(net: &'n CompiledNetwork, params: &[f64]) -> Result<Self, TaskError> {
         let mut ws = Workspace::new(net, 1);
         net.prepare(params, &mut ws)?;

@@ -15,13 +15,18 @@ use crate::task::Task;
 /// The size of a network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub struct NetworkSize {
+    /// Neurons, outputs included.
     pub neurons: usize,
+    /// Hidden neurons: every neuron but the outputs.
     pub hidden: usize,
+    /// Optimisable weights.
     pub weights: usize,
+    /// Recurrent jumper connections.
     pub recurrent_jumpers: usize,
 }
 
 impl NetworkSize {
+    /// The size of `genome`.
     pub fn of(genome: &Genome) -> Self {
         NetworkSize {
             neurons: genome.neuron_count(),
@@ -39,30 +44,43 @@ impl NetworkSize {
 /// One run's record.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Outcome {
+    /// The benchmark's name: `sp`, `dpv` or `dpnv`.
     pub task: &'static str,
+    /// The run's seed.
     pub seed: u64,
+    /// Whether the cart had Coulomb friction.
     pub cart_friction: bool,
+    /// Whether the network had the constant 0.5 bias input.
     pub bias_input: bool,
+    /// The long pole's angle at the standard start, rad.
     pub start_angle: f64,
     /// DPNV: when the success test runs: "generation" (the spec's protocol: each
     /// generation's best, after all of its jobs) or "iteration" (the variant that tests
     /// every CMA-ES iteration's best inside the runs).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub success_test: Option<&'static str>,
+    /// Independent optimisation runs of each new structure.
     pub runs_per_individual: usize,
+    /// Whether the run found a solution.
     pub solved: bool,
-    /// The spec's [R] count (absent when unsolved).
+    /// The spec's \[R\] count (absent when unsolved).
     pub evaluations: Option<u64>,
+    /// NEAT's count: the 1-based position of the winning evaluation (absent when unsolved).
     pub evaluations_neat_style: Option<u64>,
+    /// Every evaluation to the end of the winner's lockstep iteration (absent when unsolved).
     pub evaluations_to_iteration_end: Option<u64>,
     /// Every evaluation to the end of the solving generation (the spec's DPNV count; for
     /// DPV, the count it asks for beside the first solver's position).
     pub evaluations_to_generation_end: Option<u64>,
     /// Every evaluation the engine made: to the end of the solving generation, or of the run.
     pub evaluations_total: u64,
+    /// The generation whose job found the solution (absent when unsolved).
     pub solved_in_generation: Option<u32>,
+    /// Generations the run finished, counting generation 0.
     pub generations: u32,
+    /// Long tests run.
     pub long_tests: u64,
+    /// Generalisation tests run (each after a passed long test).
     pub generalization_tests: u64,
     /// Control steps the success tests simulated (not evaluations).
     pub test_steps: u64,
@@ -71,6 +89,7 @@ pub struct Outcome {
     pub solution_error: Option<f64>,
     /// DPNV: the solution's success test.
     pub long_test_steps: Option<u64>,
+    /// DPNV: the generalisation starts the solution succeeded on, of 625.
     pub generalization: Option<u32>,
     /// The solution's network (the best individual's when unsolved).
     pub network: NetworkSize,

@@ -9,9 +9,11 @@ use crate::detmath::sincos;
 pub const CART_MASS: f64 = 1.0;
 /// Long pole: mass (kg) and half length (m).
 pub const M1: f64 = 0.1;
+/// Long pole half length, m.
 pub const L1: f64 = 0.5;
 /// Short pole: the literals of the NEAT code (Shark's 0.1·m₁ is one ulp off).
 pub const M2: f64 = 0.01;
+/// Short pole half length, m.
 pub const L2: f64 = 0.05;
 /// Gravity, with the sign the expressions use.
 pub const G: f64 = -9.8;
@@ -19,15 +21,19 @@ pub const G: f64 = -9.8;
 pub const MU_POLE: f64 = 2e-6;
 /// Coulomb cart friction, used only with `cart_friction` on.
 pub const MU_CART: f64 = 5e-4;
+/// The largest force on the cart, N (see `force_from_output`).
 pub const FORCE_MAG: f64 = 10.0;
 /// RK4 step, s; two per control step.
 pub const TAU: f64 = 0.01;
+/// RK4 steps of `TAU` per control step.
 pub const RK4_STEPS_PER_ACTION: usize = 2;
+/// The track's bound, m: the cart fails once |x| exceeds it.
 pub const TRACK_LIMIT: f64 = 2.4;
 /// The code's literal for 36°.
 pub const POLE_FAILURE_ANGLE: f64 = 0.628329;
 /// The single pole fails at 12°.
 pub const SINGLE_POLE_FAILURE_ANGLE: f64 = 12.0 * std::f64::consts::PI / 180.0;
+/// The long pole's angle at the standard start, rad.
 pub const START_ANGLE: f64 = 0.07;
 
 /// (x, ẋ, θ₁, θ̇₁, θ₂, θ̇₂) in SI units; the single pole uses the first four.
@@ -84,10 +90,12 @@ impl Physics {
         }
     }
 
+    /// Whether two poles are simulated (the double-pole tasks).
     pub fn is_double(&self) -> bool {
         self.double
     }
 
+    /// Whether the cart has Coulomb friction.
     pub fn cart_friction(&self) -> bool {
         self.cart_friction
     }

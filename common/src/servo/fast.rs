@@ -76,6 +76,8 @@ pub struct FastEvaluator<'t> {
 }
 
 impl<'t> FastEvaluator<'t> {
+    /// `genome`'s structure compiled against `task`, one lane per pose; refused when its
+    /// inputs are not the task's.
     pub fn new(task: &'t ServoTask, genome: &Genome) -> Result<Self, TaskError> {
         let network = CompiledNetwork::new(genome);
         let n = task.fast.c_z.len();

@@ -20,11 +20,13 @@ use crate::task::{Evaluator, Fingerprint, Task, TaskError};
 pub const F: f64 = 4.0;
 /// Half the chip's width and height, mm (the chip is 8/3 × 2 mm).
 pub const HALF_W: f64 = 4.0 / 3.0;
+/// Half the chip's height, mm.
 pub const HALF_H: f64 = 1.0;
 /// Depth of the object plane in the world (goal camera) frame, mm.
 pub const Z_STAR: f64 = 200.0;
 /// Half the marker square's side, mm.
 pub const A: f64 = 42.0;
+/// The four markers in the world frame, mm: a square's corners on the object plane.
 pub const MARKERS: [[f64; 3]; 4] = [
     [-A, -A, Z_STAR],
     [A, -A, Z_STAR],
@@ -35,10 +37,13 @@ pub const MARKERS: [[f64; 3]; 4] = [
 pub const P_INV: f64 = 25.0;
 /// Closer than this to the object plane counts as touching it, mm.
 pub const D_TOUCH: f64 = 50.0;
+/// Badness charged for touching the object plane, mm².
 pub const P_TOUCH: f64 = 100.0;
 /// A network's raw outputs are scaled by this to give the move in mm.
 pub const OUTPUT_SCALE: f64 = 100.0;
+/// Network inputs: y* − y for the four markers, then two image distances.
 pub const INPUTS: usize = 10;
+/// Network outputs: the move's three components, camera frame.
 pub const OUTPUTS: usize = 3;
 /// The largest scoring margin a task accepts, mm: half the chip's height would leave no
 /// chip to see markers on.
@@ -60,6 +65,7 @@ pub enum PoseSet {
 }
 
 impl PoseSet {
+    /// The set's name as the config writes it: `test` or `train`.
     pub fn name(self) -> &'static str {
         match self {
             PoseSet::Test => "test",
@@ -90,7 +96,9 @@ pub struct Observation {
 /// A start pose with what is seen from it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StartPose {
+    /// The start pose.
     pub pose: Pose,
+    /// What the controller sees from it.
     pub observation: Observation,
 }
 
@@ -99,9 +107,11 @@ pub struct StartPose {
 pub struct Evaluation {
     /// e(N), summed in pose order.
     pub error: f64,
+    /// Each pose's error e_i, in pose order.
     pub per_pose: Vec<f64>,
     /// Poses where at least one marker left the image (or went behind the camera).
     pub lost_marker_poses: usize,
+    /// Poses whose move took the projection centre closer than D_TOUCH to the object plane.
     pub touch_poses: usize,
 }
 
@@ -167,14 +177,17 @@ impl ServoTask {
         self.margin
     }
 
+    /// The pose set the task scores.
     pub fn set(&self) -> PoseSet {
         self.set
     }
 
+    /// The start poses, in order, each with what is seen from it.
     pub fn starts(&self) -> &[StartPose] {
         &self.starts
     }
 
+    /// y*: the markers as seen from the goal pose.
     pub fn y_star(&self) -> &[[f64; 2]; 4] {
         &self.y_star
     }

@@ -10,6 +10,7 @@ const BASES: [u64; 6] = [2, 3, 5, 7, 11, 13];
 
 /// First accepted candidate index of the training set (just after the test set's last).
 pub const TEST_POSES: usize = 937;
+/// Start poses of the training set.
 pub const TRAIN_POSES: usize = 2000;
 
 /// The radical inverse of `i` in base `b`, with a single rounding.
@@ -31,9 +32,13 @@ fn lerp(lo: f64, hi: f64, t: f64) -> f64 {
 /// degrees), the projection centre `c` and the rotation `r` (columns: camera axes in W).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pose {
+    /// The generator's candidate index that gave the pose.
     pub halton_index: u64,
+    /// The six parameters D, p_u, p_v, r_x, r_y, r_z (the rotations in degrees).
     pub params: [f64; 6],
+    /// The projection centre in the world frame, mm.
     pub c: Vec3,
+    /// The camera's rotation: its columns are the camera axes in the world frame.
     pub r: Mat3,
 }
 

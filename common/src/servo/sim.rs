@@ -4,13 +4,15 @@
 
 use super::{D_TOUCH, F, HALF_H, HALF_W, MARKERS, P_INV, P_TOUCH, Z_STAR};
 
+/// A 3-D vector (x, y, z): a point or a move, mm.
 pub type Vec3 = [f64; 3];
 /// Row-major: `m[row][col]`.
 pub type Mat3 = [[f64; 3]; 3];
 
+/// The identity rotation.
 pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
-/// (R·w)[i] = R[i][0]·w[0] + R[i][1]·w[1] + R[i][2]·w[2].
+/// `(R·w)[i] = R[i][0]·w[0] + R[i][1]·w[1] + R[i][2]·w[2]`.
 pub fn mat_vec(r: &Mat3, w: &Vec3) -> Vec3 {
     std::array::from_fn(|i| r[i][0] * w[0] + r[i][1] * w[1] + r[i][2] * w[2])
 }
@@ -28,15 +30,18 @@ pub struct Image {
     pub uv: [[f64; 2]; 4],
     /// Z_c of each marker, mm.
     pub depth: [f64; 4],
+    /// Whether each marker is in front of the camera and on the chip.
     pub visible: [bool; 4],
 }
 
 impl Image {
+    /// Whether all four markers are visible.
     pub fn all_visible(&self) -> bool {
         self.visible.iter().all(|&v| v)
     }
 }
 
+/// The four markers as the camera at `c` with rotation `r` sees them.
 pub fn image(c: &Vec3, r: &Mat3) -> Image {
     let mut img = Image {
         uv: [[0.0; 2]; 4],
@@ -86,8 +91,11 @@ pub fn execute_move(c: &Vec3, r: &Mat3, m: &Vec3) -> Vec3 {
 /// The error of one pose after its move.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoseError {
+    /// e_i: the squared marker deviations plus badness, mm².
     pub error: f64,
+    /// Markers lost: behind the camera, off the chip, or within the margin of its edge.
     pub lost_markers: u32,
+    /// Whether the projection centre came closer than D_TOUCH to the object plane.
     pub touched: bool,
 }
 

@@ -5,6 +5,8 @@
 //! average return of 90). `registry()` is the built-in tasks plus this one; the crate's
 //! two binaries are `eant-master` and `eant-worker` built with it.
 
+#![warn(missing_docs)]
+
 use std::sync::Arc;
 
 use eant_common::config::{ConfigError, RunConfig};
@@ -20,20 +22,31 @@ use serde::{Deserialize, Serialize};
 
 /// The environment's constants, as Gymnasium's source has them.
 pub const MIN_ACTION: f64 = -1.0;
+/// The largest action; actions are clamped to [MIN_ACTION, MAX_ACTION].
 pub const MAX_ACTION: f64 = 1.0;
+/// The leftmost position; a car that reaches it moving left stops.
 pub const MIN_POSITION: f64 = -1.2;
+/// The rightmost position.
 pub const MAX_POSITION: f64 = 0.6;
+/// The largest speed in either direction; velocity is clamped to it.
 pub const MAX_SPEED: f64 = 0.07;
+/// The episode ends once the position reaches this with velocity at least GOAL_VELOCITY.
 pub const GOAL_POSITION: f64 = 0.45;
+/// The least velocity with which reaching GOAL_POSITION ends the episode.
 pub const GOAL_VELOCITY: f64 = 0.0;
+/// The velocity an action of 1 adds per step.
 pub const POWER: f64 = 0.0015;
+/// The hill's pull: each step's velocity loses GRAVITY × cos(3 × position).
 pub const GRAVITY: f64 = 0.0025;
 /// The registered environment's time limit (`max_episode_steps`).
 pub const MAX_STEPS: u32 = 999;
+/// The reward for reaching the goal.
 pub const GOAL_REWARD: f64 = 100.0;
+/// Each step's reward loses ACTION_COST × action².
 pub const ACTION_COST: f64 = 0.1;
 /// Start positions are uniform in [START_LOW, START_HIGH], with velocity 0.
 pub const START_LOW: f64 = -0.6;
+/// The upper end of the start range (see START_LOW).
 pub const START_HIGH: f64 = -0.4;
 /// The average return over 100 episodes that counts as solving the environment.
 pub const SOLVED_RETURN: f64 = 90.0;
@@ -82,7 +95,7 @@ pub struct MountainCarSettings {
 impl Default for MountainCarSettings {
     fn default() -> Self {
         MountainCarSettings {
-            fitting_starts: 16,
+            fitting_starts: 64,
             heldout_starts: 100,
             heldout_seed: 2026,
         }
@@ -116,6 +129,7 @@ pub struct MountainCarTask {
 }
 
 impl MountainCarTask {
+    /// The task over `starts`; its fingerprint covers the environment's constants and the starts.
     pub fn new(starts: Vec<f64>) -> Self {
         let mut h = Fingerprint::default();
         // A fixed label of the task's definition: changing it changes every fingerprint.
@@ -134,6 +148,7 @@ impl MountainCarTask {
         }
     }
 
+    /// The start positions the average return is taken over.
     pub fn starts(&self) -> &[f64] {
         &self.starts
     }

@@ -61,6 +61,7 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// Buffers for `network` evaluated on `lanes` input vectors at once; no weights yet.
     pub fn new(network: &CompiledNetwork, lanes: usize) -> Self {
         let mut values = vec![0.0; network.rows() * lanes];
         values[network.inputs * lanes..][..lanes].fill(1.0);
@@ -75,6 +76,7 @@ impl Workspace {
         }
     }
 
+    /// The batch size: input vectors evaluated per call.
     pub fn lanes(&self) -> usize {
         self.lanes
     }
@@ -105,6 +107,7 @@ impl Workspace {
 }
 
 impl CompiledNetwork {
+    /// Compiles `genome`'s structure; its weights are not kept, each call brings its own.
     pub fn new(genome: &Genome) -> Self {
         let layout = genome.layout();
         let genes = genome.genes();
@@ -180,26 +183,32 @@ impl CompiledNetwork {
         self.rows() - self.neurons.len()
     }
 
+    /// Inputs the network reads.
     pub fn inputs(&self) -> usize {
         self.inputs
     }
 
+    /// Output neurons, one value each per lane.
     pub fn outputs(&self) -> usize {
         self.output_rows.len()
     }
 
+    /// Length of the weight vector each call takes: one per optimisable gene.
     pub fn param_count(&self) -> usize {
         self.params
     }
 
+    /// Neurons evaluated each step, output neurons included.
     pub fn neuron_count(&self) -> usize {
         self.neurons.len()
     }
 
+    /// Connections of every neuron: inputs, bias, sub-neurons and jumpers.
     pub fn connection_count(&self) -> usize {
         self.connections.len()
     }
 
+    /// Whether the genome has recurrent jumpers, so each lane keeps state between steps.
     pub fn is_recurrent(&self) -> bool {
         self.recurrent
     }

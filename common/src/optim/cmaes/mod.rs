@@ -144,18 +144,22 @@ impl Cmaes {
         self
     }
 
+    /// λ, the candidates of each iteration.
     pub fn population(&self) -> usize {
         self.params.lambda
     }
 
+    /// The settings the run was started with.
     pub fn settings(&self) -> &CmaesSettings {
         &self.settings
     }
 
+    /// The current step size σ.
     pub fn sigma(&self) -> f64 {
         self.sigma
     }
 
+    /// The current mean of the search distribution.
     pub fn mean(&self) -> &[f64] {
         &self.mean
     }

@@ -30,11 +30,12 @@ pub struct Params {
     pub tol_fun_window: usize,
 }
 
-/// The tutorial's default population size, 4 + ⌊3 ln n⌋.
+/// x², written once so the parameter formulas read like the tutorial's.
 fn square(x: f64) -> f64 {
     x * x
 }
 
+/// The tutorial's default population size for n coordinates, 4 + ⌊3 ln n⌋.
 pub fn default_lambda(n: usize) -> usize {
     4 + (3.0 * ln(n as f64)).floor() as usize
 }

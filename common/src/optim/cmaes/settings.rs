@@ -12,6 +12,7 @@ pub struct CmaesSettings {
     pub population: Option<usize>,
     /// Stop before an iteration that would take the evaluation count past this.
     pub max_fevals: Option<u64>,
+    /// Stop once this many iterations are done.
     pub max_iterations: Option<u64>,
     /// Stop once an evaluated fitness is at or below this.
     pub target_f: Option<f64>,

@@ -14,27 +14,47 @@ pub const FORMAT: &str = "eant-cmaes/1";
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CmaesSnapshot {
+    /// The snapshot format, `eant-cmaes/1`; any other is refused on resume.
     pub format: String,
+    /// The run's settings.
     pub settings: CmaesSettings,
+    /// The random generator's position after its last draw.
     pub rng: RngState,
+    /// The initial step size σ₀.
     pub sigma0: f64,
+    /// The mean of the search distribution.
     pub mean: Vec<f64>,
+    /// The current step size σ.
     pub sigma: f64,
+    /// The covariance matrix C, n×n column-major (only its upper triangle is current).
     pub cov: Vec<f64>,
+    /// Eigenvectors of C (columns) as of the last decomposition, n×n column-major.
     pub b: Vec<f64>,
+    /// Square roots of C's eigenvalues as of the last decomposition.
     pub d: Vec<f64>,
+    /// The condition number of C as of the last decomposition.
     pub condition: f64,
+    /// The evolution path of the covariance update.
     pub p_c: Vec<f64>,
+    /// The evolution path of the step-size update.
     pub p_sigma: Vec<f64>,
+    /// Iterations completed.
     pub iterations: u64,
+    /// Evaluations told so far.
     pub fevals: u64,
+    /// The iteration of the last decomposition of C.
     pub last_eigen: u64,
+    /// The best fitness of each recent iteration, oldest first (the tol_fun window).
     pub best_history: VecDeque<f64>,
+    /// The best point evaluated so far; none before the first `tell`.
     pub best: Option<Best>,
+    /// Why the run stopped, once it has.
     pub stopped: Option<Termination>,
 }
 
 impl Cmaes {
+    /// The run's whole state, to resume with `from_snapshot`; refused while asked
+    /// candidates await `tell`.
     pub fn snapshot(&self) -> Result<CmaesSnapshot, OptimError> {
         if self.scratch.asked {
             return Err(OptimError::PendingAsk);

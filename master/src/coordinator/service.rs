@@ -9,8 +9,8 @@ use eant_proto::convert::job_to_wire;
 use eant_proto::v1::{self, coordinator_server::Coordinator};
 use tonic::{Request, Response, Status};
 
-use crate::hub::{Hub, WorkerInfo};
-use crate::scheduler::Completion;
+use crate::coordinator::hub::{Hub, WorkerInfo};
+use crate::coordinator::scheduler::Completion;
 
 /// Worker names are for logs and `status`; a longer one is refused, not stored.
 const MAX_NAME_BYTES: usize = 256;
@@ -22,6 +22,7 @@ pub struct CoordinatorService {
 }
 
 impl CoordinatorService {
+    /// The service over `hub`, which the generation loop shares.
     pub fn new(hub: Arc<Hub>) -> Self {
         CoordinatorService { hub }
     }

@@ -12,18 +12,24 @@ use eant_common::servo::{PoseSet, ServoSettings};
 /// 2000 training poses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TraceLine {
+    /// The evaluations the run had made at this point.
     pub fevals: u64,
+    /// e on the 937 test poses at this point.
     pub test_error: f64,
+    /// e on the 2000 training poses at this point.
     pub train_error: f64,
 }
 
+/// A run directory as read: its name, settings and the lines of `generations.jsonl`.
 pub struct RunLog {
     /// The directory's name, for legends and table rows.
     pub name: String,
+    /// The run's effective settings, from its `config.toml`.
     pub config: RunConfig,
     /// The servo task's settings (its defaults for a run on another task): which pose
     /// set the run was fitted to.
     pub servo: ServoSettings,
+    /// The path of the directory's `generations.jsonl`.
     pub log_path: PathBuf,
     /// (line number from 1, the parsed line), blank lines skipped.
     pub lines: Vec<(usize, serde_json::Value)>,
@@ -58,7 +64,9 @@ impl RunLog {
     /// evaluations are the run's): its `trace.jsonl` points in file order. None for any
     /// other run, or one without a trace.
     pub fn trace(&self) -> Result<Option<Vec<TraceLine>>> {
-        let path = self.log_path.with_file_name(crate::reporter::TRACE_FILE);
+        let path = self
+            .log_path
+            .with_file_name(crate::outputs::reporter::TRACE_FILE);
         let one_optimisation = self.config.generations == 1 && self.config.runs_per_individual == 1;
         if !one_optimisation || !path.exists() {
             return Ok(None);

@@ -13,7 +13,7 @@ use eant_common::explore::{GenerationReport, Snapshot};
 use eant_common::registry::TaskReport;
 use eant_common::select::Individual;
 
-use crate::checkpoint::{self, Checkpoint};
+use crate::outputs::checkpoint::{self, Checkpoint};
 
 /// Writes a run's outputs to a directory, and its progress to the terminal and the log.
 pub struct FileReporter {

@@ -26,13 +26,17 @@ use tonic::transport::server::TcpIncoming;
 use tonic_health::ServingStatus;
 
 use crate::coordinator::CoordinatorService;
-use crate::hub::{Hub, HubSettings, Summary};
+use crate::coordinator::hub::{Hub, HubSettings, Summary};
 
+/// How a cluster run is served: its address, workers, settings and security.
 pub struct ClusterOptions {
+    /// The run's id, for logs and the workers.
     pub run_id: String,
+    /// The address the master listens on.
     pub listen: SocketAddr,
     /// In-process workers on loopback (0: wait for external ones).
     pub embedded_workers: usize,
+    /// How the master treats its workers.
     pub hub: HubSettings,
     /// The token workers must present (none: loopback only).
     pub token: Option<String>,

@@ -44,13 +44,17 @@ pub enum Completion {
 /// A lease that ran out, or a job taken back from a worker that left.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Requeued {
+    /// The job taken back.
     pub job_id: u64,
+    /// The generation the job belongs to.
     pub generation: u32,
+    /// The worker that held the lease.
     pub worker: u64,
     /// The attempt the job will run as next; none when attempts are exhausted.
     pub next_attempt: Option<u32>,
 }
 
+/// One generation's jobs: the queue, the leases workers hold, and each job's attempt and state.
 #[derive(Debug)]
 pub struct Scheduler {
     ttl: Duration,
@@ -77,6 +81,8 @@ fn end_lease(leases: &mut BTreeMap<u64, BTreeSet<u64>>, state: &State, id: u64) 
 }
 
 impl Scheduler {
+    /// An empty book: each lease lasts `ttl`, and each job gets `max_attempts` attempts
+    /// (at least 1).
     pub fn new(ttl: Duration, max_attempts: u32) -> Self {
         Scheduler {
             ttl,
@@ -254,14 +260,17 @@ impl Scheduler {
         self.requeue(job_id, worker)
     }
 
+    /// The number of jobs waiting for a worker.
     pub fn queued(&self) -> usize {
         self.queue.len()
     }
 
+    /// The number of jobs leased to workers now.
     pub fn running(&self) -> usize {
         self.leases.values().map(BTreeSet::len).sum()
     }
 
+    /// The number of jobs leased to `worker` now.
     pub fn running_for(&self, worker: u64) -> usize {
         self.leases.get(&worker).map_or(0, BTreeSet::len)
     }

@@ -13,12 +13,14 @@ use eant_proto::v1;
 use tokio::sync::Notify;
 use tonic::Status;
 
-use crate::scheduler::{Requeued, Scheduler};
+use crate::coordinator::scheduler::{Requeued, Scheduler};
 
 /// How the master treats its workers.
 #[derive(Clone, Debug)]
 pub struct HubSettings {
+    /// How long a worker's lease on a job lasts without renewal.
     pub lease_ttl: Duration,
+    /// How often a worker should heartbeat to renew its leases; sent in `RegisterReply`.
     pub heartbeat_interval: Duration,
     /// A job whose lease ends (or whose result is rejected) this many times is given up:
     /// its individual gets the worst fitness and the run goes on.
@@ -55,9 +57,13 @@ pub(crate) struct WorkerInfo {
 /// The population figures `Status` reports.
 #[derive(Clone, Debug, Default)]
 pub struct Summary {
+    /// The last finished generation (0 before any is reported).
     pub generation: u32,
+    /// The error of the new population's best individual.
     pub best_error: f64,
+    /// The median error of the new population.
     pub median_error: f64,
+    /// Individuals in the new population.
     pub population: u32,
 }
 
@@ -101,6 +107,8 @@ pub struct Hub {
 }
 
 impl Hub {
+    /// A hub for `task` with no workers or jobs yet; its worker and job ids start at a value
+    /// of this process's own.
     pub fn new(
         run_id: String,
         task: Arc<dyn Task>,
@@ -136,6 +144,7 @@ impl Hub {
             .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
+    /// The run's id, for logs and the workers.
     pub fn run_id(&self) -> &str {
         &self.run_id
     }
@@ -178,6 +187,7 @@ impl Hub {
         }
     }
 
+    /// Replaces the population figures `Status` reports.
     pub fn set_summary(&self, summary: Summary) {
         self.lock().summary = summary;
     }

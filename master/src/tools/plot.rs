@@ -14,12 +14,14 @@ use eant_common::registry::Registry;
 use eant_common::servo::{PoseSet, reference_lines};
 use plotters::prelude::*;
 
-use crate::rundir::RunLog;
+use crate::outputs::rundir::RunLog;
 
 /// One run's curve: (x, best error) in x order, x the generation or the evaluations.
 #[derive(Clone, Debug)]
 pub struct Curve {
+    /// The legend entry: the run's method and directory name, noting a fit on the 2000 poses.
     pub label: String,
+    /// The (x, best error) points, in x order.
     pub points: Vec<(f64, f64)>,
 }
 

@@ -4,6 +4,7 @@ use anyhow::{Context, Result};
 use eant_proto::auth::Bearer;
 use eant_proto::v1::{self, coordinator_client::CoordinatorClient};
 
+/// Calls `Status` on the master at URL `master` and prints the reply, as text or as JSON.
 pub fn status(
     master: &str,
     token: Option<String>,

@@ -16,29 +16,50 @@ use eant_common::select::Individual;
 use eant_common::task::initial_genome;
 use serde::Serialize;
 
+/// `eant-master seeds`: the configuration, the seeds and the outputs.
+#[derive(Clone, Debug, clap::Args)]
 pub struct SeedsArgs {
-    pub registry: Registry,
+    /// A TOML file of run settings; without one, the task's preset.
+    #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The fitness task, over the config file's.
+    #[arg(long)]
     pub task: Option<String>,
+    /// The first seed.
+    #[arg(long, default_value_t = 1)]
     pub first: u64,
+    /// How many seeds: first, first + 1, ...
+    #[arg(long = "seeds", default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
     pub count: u64,
-    pub threads: usize,
+    /// Threads for each run's optimisations (default: every core).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub threads: Option<u64>,
+    /// Also write every run's record, one JSON object per line, to this file.
+    #[arg(long)]
     pub jsonl: Option<PathBuf>,
-    /// Where each solved run's solution genome goes, as `<seed>.json`.
+    /// Also write every solved run's solution genome to `DIR/<seed>.json` (created).
+    #[arg(long, value_name = "DIR")]
     pub solutions: Option<PathBuf>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
     pub json: bool,
 }
 
 /// Median, mean and range of some counts.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Spread {
+    /// The median (the mean of the middle two for an even count).
     pub median: f64,
+    /// The arithmetic mean.
     pub mean: f64,
+    /// The smallest count.
     pub min: u64,
+    /// The largest count.
     pub max: u64,
 }
 
 impl Spread {
+    /// The spread of `values`, in any order; `None` if there are none.
     pub fn of(values: &[u64]) -> Option<Self> {
         let mut v = values.to_vec();
         v.sort_unstable();
@@ -73,29 +94,47 @@ impl std::fmt::Display for Spread {
 /// What many seeds of one configuration did.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SeedsSummary {
+    /// The task's name (that of the first run; empty if there were no runs).
     pub task: &'static str,
+    /// Whether the runs simulated cart friction (as the first run did).
     pub cart_friction: bool,
+    /// Whether the networks had a bias input (as the first run's did).
     pub bias_input: bool,
+    /// When the success test ran ("generation" or "iteration"); DPNV only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub success_test: Option<&'static str>,
+    /// How many seeds were run.
     pub runs: usize,
+    /// How many of them solved the task.
     pub solved: usize,
     /// Over the solved runs, as the published means are.
     pub evaluations: Option<Spread>,
+    /// NEAT's count, the 1-based position of the winning evaluation, over the solved runs.
     pub evaluations_neat_style: Option<Spread>,
+    /// Every evaluation the engine made, over the solved runs.
     pub evaluations_total: Option<Spread>,
+    /// Evaluations to the end of the solving generation, over the solved runs.
     pub evaluations_to_generation_end: Option<Spread>,
+    /// Generalisation scores (of 625), over the solved runs that have one.
     pub generalization: Option<Spread>,
+    /// Hidden neurons of the solving networks.
     pub hidden_neurons: Option<Spread>,
+    /// Weights of the solving networks.
     pub weights: Option<Spread>,
+    /// Recurrent jumper connections of the solving networks.
     pub recurrent_jumpers: Option<Spread>,
+    /// The generation in which each solved run solved its task.
     pub solved_in_generation: Option<Spread>,
+    /// Long success tests run, summed over every run.
     pub long_tests: u64,
+    /// Generalisation tests run, summed over every run.
     pub generalization_tests: u64,
+    /// Control steps the success tests simulated, summed over every run (not evaluations).
     pub test_steps: u64,
 }
 
 impl SeedsSummary {
+    /// The summary of `outcomes`, one per seed.
     pub fn of(outcomes: &[Outcome]) -> Self {
         let solved: Vec<&Outcome> = outcomes.iter().filter(|o| o.solved).collect();
         let spread = |f: &dyn Fn(&Outcome) -> Option<u64>| {
@@ -124,6 +163,7 @@ impl SeedsSummary {
         }
     }
 
+    /// The summary for a person: the success rate, each spread present, the success tests.
     pub fn text(&self) -> String {
         let mut lines = vec![format!(
             "{}: solved {} of {} runs ({:.0} %); cart friction {}, bias input {}{}",
@@ -182,22 +222,23 @@ impl Reporter for Quiet {
 }
 
 /// The configuration of every seed: the file (or the task's preset), the task override.
-fn base_config(args: &SeedsArgs) -> Result<RunConfig> {
+fn base_config(registry: &Registry, args: &SeedsArgs) -> Result<RunConfig> {
     Ok(match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
-            args.registry
+            registry
                 .config_from_toml(&text, args.task.as_deref())
                 .with_context(|| format!("{}", path.display()))?
         }
-        None => args.registry.config_from_toml("", args.task.as_deref())?,
+        None => registry.config_from_toml("", args.task.as_deref())?,
     })
 }
 
 /// Runs every seed and prints each one's line, then the summary.
-pub fn seeds(args: &SeedsArgs) -> Result<SeedsSummary> {
-    let base = base_config(args)?;
+pub fn seeds(registry: &Registry, args: &SeedsArgs) -> Result<SeedsSummary> {
+    let base = base_config(registry, args)?;
+    let threads = crate::modes::run::threads_or_every_core(args.threads);
     // The counts summarised are the pole benchmarks' (docs/pole.md, section 9).
     let (Some(kind), Some(settings)) = (PoleKind::from_name(&base.task), PoleSettings::of(&base))
     else {
@@ -224,11 +265,11 @@ pub fn seeds(args: &SeedsArgs) -> Result<SeedsSummary> {
             seed,
             ..base.clone()
         };
-        let task = args.registry.build(&config)?;
+        let task = registry.build(&config)?;
         let initial = initial_genome(task.as_ref(), &config)?;
         let started = std::time::Instant::now();
         let exploration = Exploration::new(config.clone(), initial)?;
-        let summary = continue_in_process(task.as_ref(), exploration, args.threads, &mut Quiet)
+        let summary = continue_in_process(task.as_ref(), exploration, threads, &mut Quiet)
             .with_context(|| format!("seed {seed}"))?;
         let outcome = Outcome::of(&pole, &config, &summary);
         if let (Some(dir), Some(solution)) = (&args.solutions, &summary.solution) {

@@ -10,48 +10,91 @@ use std::path::{Path, PathBuf};
 use eant_common::config::RunConfig;
 use eant_common::count::SolutionCounts;
 use eant_common::exploit::TestCounts;
-use eant_common::explore::{Exploration, Snapshot, Solution};
+use eant_common::explore::{Snapshot, Solution};
 use eant_common::genome::Genome;
 use eant_common::select::Individual;
 use eant_common::task::Fingerprint;
 use eant_common::task::SuccessTest;
 use serde::{Deserialize, Serialize};
 
+/// The format tag a checkpoint document carries, so that other JSON is refused.
 pub const FORMAT: &str = "eant-checkpoint";
+/// The checkpoint version this build writes and reads.
 pub const VERSION: u32 = 1;
+/// The checkpoint's file name in a run directory.
 pub const FILE_NAME: &str = "checkpoint.json";
 
 /// Why a checkpoint could not be read, written or resumed.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
+    /// The file could not be read.
     #[error("cannot read {path}: {source}")]
     Read {
+        /// The checkpoint's path.
         path: PathBuf,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The file could not be written.
     #[error("cannot write {path}: {source}")]
     Write {
+        /// The checkpoint's path.
         path: PathBuf,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The JSON ends mid-document.
     #[error("{path} is truncated (it ends mid-document): {detail}")]
-    Truncated { path: PathBuf, detail: String },
+    Truncated {
+        /// The checkpoint's path.
+        path: PathBuf,
+        /// The JSON parser's message.
+        detail: String,
+    },
+    /// The file is not valid JSON.
     #[error("{path} is not JSON: {detail}")]
-    NotJson { path: PathBuf, detail: String },
+    NotJson {
+        /// The checkpoint's path.
+        path: PathBuf,
+        /// The JSON parser's message.
+        detail: String,
+    },
+    /// The document's format tag is not [`FORMAT`].
     #[error("{path} is not an eant checkpoint (format {found}, expected \"{FORMAT}\")")]
-    Foreign { path: PathBuf, found: String },
+    Foreign {
+        /// The checkpoint's path.
+        path: PathBuf,
+        /// The tag found, as JSON, or "missing".
+        found: String,
+    },
+    /// The document's version is not [`VERSION`].
     #[error("{path} is checkpoint version {found}; this build reads version {VERSION}")]
-    Version { path: PathBuf, found: String },
+    Version {
+        /// The checkpoint's path.
+        path: PathBuf,
+        /// The version found, as JSON, or "missing".
+        found: String,
+    },
+    /// The state does not hash to the checksum the document records.
     #[error("{path} is corrupt: its state hashes to {computed}, the file says {stored}")]
     Checksum {
+        /// The checkpoint's path.
         path: PathBuf,
+        /// The checksum the document records.
         stored: String,
+        /// The checksum of the state as read.
         computed: String,
     },
+    /// A part is missing or malformed, or the state is not one a run could be in.
     #[error("{path}: {reason}")]
-    Invalid { path: PathBuf, reason: String },
+    Invalid {
+        /// The checkpoint's path.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
 }
 
 /// A population member as saved: its genome is a genome document of its own.
@@ -100,9 +143,13 @@ struct SavedSolution {
 /// A run's state after a finished generation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
+    /// The run's id, kept across resumes.
     pub run_id: String,
+    /// The fingerprint of the run's task; a resume on a task with another is refused.
     pub task_fingerprint: String,
+    /// The run's effective settings.
     pub config: RunConfig,
+    /// The exploration's state after the generation: population, counts, any solution.
     pub snapshot: Snapshot,
     /// Wall-clock seconds the run had spent when the checkpoint was taken.
     pub wall_seconds: f64,
@@ -110,6 +157,7 @@ pub struct Checkpoint {
     pub history: Vec<serde_json::Value>,
 }
 
+/// The FNV-1a checksum of a checkpoint's state, written `fnv1a64:` and its hex digits.
 pub fn checksum(state: &serde_json::Value) -> String {
     // `Value` writes its maps in one fixed order, so reader and writer hash the same text.
     format!(
@@ -180,6 +228,7 @@ impl Checkpoint {
         serde_json::to_string_pretty(&document).expect("a JSON value serialises") + "\n"
     }
 
+    /// Writes the document to `path` with [`write_durably`].
     pub fn save(&self, path: &Path) -> Result<(), CheckpointError> {
         write_durably(path, self.to_json().as_bytes()).map_err(|source| CheckpointError::Write {
             path: path.to_path_buf(),
@@ -187,6 +236,7 @@ impl Checkpoint {
         })
     }
 
+    /// Reads the checkpoint at `path` and checks it as [`Checkpoint::parse`] does.
     pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
         let text = std::fs::read_to_string(path).map_err(|source| CheckpointError::Read {
             path: path.to_path_buf(),
@@ -318,21 +368,6 @@ impl Checkpoint {
             },
             wall_seconds: state.wall_seconds,
             history: state.history,
-        })
-    }
-
-    /// The exploration this checkpoint continues, on a task with networks shaped like
-    /// `initial`; refused if the saved state is not one such a run could be in.
-    pub fn exploration(
-        &self,
-        initial: Genome,
-        path: &Path,
-    ) -> Result<Exploration, CheckpointError> {
-        Exploration::resume(self.config.clone(), initial, self.snapshot.clone()).map_err(|e| {
-            CheckpointError::Invalid {
-                path: path.to_path_buf(),
-                reason: e.to_string(),
-            }
         })
     }
 }

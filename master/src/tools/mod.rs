@@ -1,5 +1,10 @@
 //! The offline tools: `eval` of a genome on any registered task, `baseline` on the servo
-//! task, and the genome helpers.
+//! task and the genome helpers (here), the figures (`plot`), the results table (`table`)
+//! and a running master's state (`status`).
+
+pub mod plot;
+pub mod status;
+pub mod table;
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +21,7 @@ pub fn load_genome(path: &Path) -> Result<Genome> {
     Genome::from_json(&text).with_context(|| format!("{}", path.display()))
 }
 
+/// Prints each baseline controller's e on the servo task's `set` poses, as text or JSON.
 pub fn baseline(set: PoseSet, json: bool) -> Result<()> {
     let task = ServoTask::new(set);
     let results = baseline::all(&task);
@@ -43,13 +49,25 @@ pub fn baseline(set: PoseSet, json: bool) -> Result<()> {
     Ok(())
 }
 
-/// What `eval` evaluates on: a task's settings from a config file (or its preset), with
-/// `KEY=VALUE` overrides of the task's own settings.
+/// `eant-master eval`: a genome, and the task's settings to score it on: a config file's
+/// (or the task's preset), with `KEY=VALUE` overrides of the task's own settings.
+#[derive(Clone, Debug, clap::Args)]
 pub struct EvalArgs {
+    /// The genome file to evaluate.
     pub genome: PathBuf,
-    pub config: Option<PathBuf>,
+    /// The task to evaluate on, over the config file's (default: the config's task,
+    /// or the registry's first, servo3).
+    #[arg(long)]
     pub task: Option<String>,
+    /// A run's settings (e.g. its config.toml), for its task's settings.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// One of the task's own settings, over the config's: e.g. fitness_set=train
+    /// (servo3) or cart_friction=true (the pole tasks). Repeatable.
+    #[arg(long = "setting", value_name = "KEY=VALUE")]
     pub settings: Vec<String>,
+    /// Print the task's JSON record instead of its text.
+    #[arg(long)]
     pub json: bool,
 }
 

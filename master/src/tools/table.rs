@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::rundir::RunLog;
+use crate::outputs::rundir::RunLog;
 use anyhow::{Context, Result, bail};
 use eant_common::registry::Registry;
 use eant_common::servo::PoseSet;
@@ -15,21 +15,28 @@ use eant_common::servo::PoseSet;
 /// at an evaluation budget.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
+    /// The run directory's name.
     pub run: String,
+    /// The generation of the log line the row comes from.
     pub generation: u32,
     /// The budget this row is the champion of (`--budget`); absent: a generation's row.
     pub budget: Option<u64>,
     /// Whether `generation` names the row (a traced run's point within its one
     /// optimisation has none of its own).
     pub from_trace: bool,
+    /// The pose set the run was fitted to.
     pub fitted: PoseSet,
     /// The run's scoring margin while fitting, mm (0: the paper's e).
     pub margin: f64,
     /// The champion's e on the 937 test poses and on the 2000 training poses.
     pub test_error: f64,
+    /// The champion's e on the 2000 training poses.
     pub train_error: f64,
+    /// The champion's neuron count.
     pub neurons: u64,
+    /// The champion's weight count.
     pub weights: u64,
+    /// Evaluations spent, as the log line (or the trace point) records them.
     pub fevals: u64,
     /// Absent for a trace point (a trace records no times).
     pub wall_seconds: Option<f64>,
@@ -87,6 +94,7 @@ impl Row {
     }
 }
 
+/// The table's Markdown header row and its alignment row.
 pub const HEADER: &str = "| run | fitted on | e (937) | e (2000) | RMS mm (937) | per pose (fitted / held-out) | gap | neurons / weights | evaluations | wall |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|";
 
 fn thousands(n: u64) -> String {

@@ -1,0 +1,6 @@
+//! A run's files: what the reporter writes (`reporter`), the checkpoint a resumed run
+//! continues from (`checkpoint`), and a run directory as the tools read it (`rundir`).
+
+pub mod checkpoint;
+pub mod reporter;
+pub mod rundir;
