@@ -71,9 +71,15 @@ pub trait TaskReport: Send {
     /// What `eval` prints for a genome: a few lines for a person, and one JSON object.
     fn eval(&self, genome: &Genome) -> Result<Evaluation, TaskError>;
     /// What a finished run adds: lines for the person who started it, files beside its
-    /// other outputs, and the reference lines of its `fitness.svg` (none: no figure).
+    /// other outputs, and a record for the log.
     fn run_end(&self, _config: &RunConfig, _summary: &RunSummary) -> Result<RunEnd, TaskError> {
         Ok(RunEnd::default())
+    }
+    /// The horizontal reference lines (label, error) of this task's figures: a run's
+    /// `fitness.svg` is drawn at its end when this is `Some`, and `plot` draws them
+    /// behind the runs' curves. None: the run draws no figure.
+    fn figure_lines(&self) -> Option<Vec<(String, f64)>> {
+        None
     }
 }
 
@@ -98,8 +104,6 @@ pub struct RunEnd {
     pub files: Vec<(String, String)>,
     /// The run's outcome as one record, for the log.
     pub record: Option<serde_json::Value>,
-    /// Horizontal reference lines (label, error) of the run's `fitness.svg`; none: no figure.
-    pub figure: Option<Vec<(String, f64)>>,
 }
 
 /// The default report: the task's error of the genome's own weights.

@@ -172,7 +172,6 @@ impl TaskReport for PoleReport {
             lines: vec![outcome.line()],
             files,
             record: Some(record),
-            figure: None,
         })
     }
 }

@@ -200,7 +200,10 @@ impl TaskReport for ServoReport {
             )],
             files: Vec::new(),
             record: None,
-            figure: Some(reference_lines()),
         })
+    }
+
+    fn figure_lines(&self) -> Option<Vec<(String, f64)>> {
+        Some(reference_lines())
     }
 }

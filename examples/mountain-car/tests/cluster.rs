@@ -87,6 +87,23 @@ fn two_worker_processes_solve_it_with_the_in_process_and_committed_champion() {
     assert!(heldout >= 90.0, "held-out return {heldout}");
     assert_eq!(last["champion_solved"], true);
 
+    // `plot` draws the run's error curve, without the servo task's reference lines.
+    let figure = local.join("figure.svg");
+    let plot = Command::new(MASTER)
+        .arg("plot")
+        .arg(&local)
+        .arg("--out")
+        .arg(&figure)
+        .output()
+        .unwrap();
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let svg = std::fs::read_to_string(&figure).unwrap();
+    assert!(svg.contains("mountain-car-local") && !svg.contains("Image Jacobian"));
+
     // `eval` of the committed champion: solved on the 100 held-out starts.
     let eval = Command::new(MASTER)
         .args(["eval", "--task", "mountain_car", "--json"])

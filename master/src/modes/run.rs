@@ -414,7 +414,7 @@ fn finish(
         tracing::info!(run_id, outcome = %record, "run outcome");
     }
     // The run's own Figure 3; a failure to draw it loses no result, so it only warns.
-    if let Some(reference_lines) = &end.figure {
+    if let Some(reference_lines) = &reporter.task_report().figure_lines() {
         let figure = out.join("fitness.svg");
         let generations = crate::tools::plot::XAxis::Generations;
         let drawn = crate::tools::plot::read_run(registry, out, generations).and_then(|curve| {

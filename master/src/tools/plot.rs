@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, bail};
 use eant_common::config::Strategy;
 use eant_common::registry::Registry;
-use eant_common::servo::{PoseSet, reference_lines};
+use eant_common::servo::PoseSet;
 use plotters::prelude::*;
 
 use crate::outputs::rundir::RunLog;
@@ -248,7 +248,13 @@ pub fn plot(
         .iter()
         .map(|d| read_run(registry, d, x_axis))
         .collect::<Result<Vec<_>>>()?;
-    render(&curves, &reference_lines(), out, log_scale, x_axis)?;
+    // The reference lines of the first run's task (servo: the classic controllers).
+    let first = RunLog::read(registry, &dirs[0])?;
+    let references = registry
+        .report(&first.config)?
+        .figure_lines()
+        .unwrap_or_default();
+    render(&curves, &references, out, log_scale, x_axis)?;
     println!("{}: {} curves", out.display(), curves.len());
     Ok(())
 }
