@@ -29,6 +29,24 @@ fn run_in_process(out: &Path) {
     );
 }
 
+/// The example's master on an ephemeral loopback port, waiting for external workers.
+fn master_for_external_workers(out: &Path) -> Master {
+    let mut command = Command::new(MASTER);
+    command
+        .args([
+            "run",
+            "--listen",
+            "127.0.0.1:0",
+            "--workers",
+            "0",
+            "--config",
+        ])
+        .arg(example("mountain-car.toml"))
+        .arg("--out")
+        .arg(out);
+    Master::follow(command)
+}
+
 /// The last line of a run's `generations.jsonl`, without its wall time.
 fn last_line(out: &Path) -> serde_json::Value {
     let log = std::fs::read_to_string(out.join("generations.jsonl")).unwrap();
@@ -44,20 +62,7 @@ fn two_worker_processes_solve_it_with_the_in_process_and_committed_champion() {
     let champion = std::fs::read_to_string(local.join("champion.json")).unwrap();
 
     let cluster = out_dir("mountain-car-cluster");
-    let mut command = Command::new(MASTER);
-    command
-        .args([
-            "run",
-            "--listen",
-            "127.0.0.1:0",
-            "--workers",
-            "0",
-            "--config",
-        ])
-        .arg(example("mountain-car.toml"))
-        .arg("--out")
-        .arg(&cluster);
-    let master = Master::follow(command);
+    let master = master_for_external_workers(&cluster);
     let address = master.address();
     let _workers: Vec<Worker> = ["car-1", "car-2"]
         .map(|name| Worker::start(Command::new(WORKER), &address, name))
@@ -86,6 +91,24 @@ fn two_worker_processes_solve_it_with_the_in_process_and_committed_champion() {
     let heldout = last["champion_heldout_return"].as_f64().unwrap();
     assert!(heldout >= 90.0, "held-out return {heldout}");
     assert_eq!(last["champion_solved"], true);
+
+    // The checkpoint of a custom task resumes: `--continue` on the finished run finds its
+    // checkpoint, rebuilds the task from its settings, and ends with the same champion.
+    let resumed = Command::new(MASTER)
+        .args(["run", "--in-process", "--continue", "--out"])
+        .arg(&local)
+        .output()
+        .unwrap();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert!(String::from_utf8_lossy(&resumed.stderr).contains("resumed_at=2"));
+    assert_eq!(
+        std::fs::read_to_string(local.join("champion.json")).unwrap(),
+        champion
+    );
 
     // `plot` draws the run's error curve, without the servo task's reference lines.
     let figure = local.join("figure.svg");
@@ -122,21 +145,7 @@ fn two_worker_processes_solve_it_with_the_in_process_and_committed_champion() {
 
 #[test]
 fn a_worker_built_without_the_task_is_refused_naming_it() {
-    let out = out_dir("mountain-car-refused");
-    let mut command = Command::new(MASTER);
-    command
-        .args([
-            "run",
-            "--listen",
-            "127.0.0.1:0",
-            "--workers",
-            "0",
-            "--config",
-        ])
-        .arg(example("mountain-car.toml"))
-        .arg("--out")
-        .arg(&out);
-    let master = Master::follow(command);
+    let master = master_for_external_workers(&out_dir("mountain-car-refused"));
     let address = master.address();
     // The project's own worker knows the built-in tasks only.
     let refused = Command::new(worker_binary())
