@@ -181,6 +181,7 @@ fn with_tasks(command: clap::Command, registry: &Registry) -> clap::Command {
 /// A master process for the tasks of `registry`: parses the command line, runs the
 /// command, and returns the exit code. `eant-master` is `main(Registry::builtin())`.
 pub fn main(registry: Registry) -> ExitCode {
+    eant_worker::cli::die_on_closed_pipe();
     let program = eant_worker::cli::program_name("eant-master");
     let matches = with_tasks(Cli::command().name(program.clone()), &registry).get_matches();
     let cli = match Cli::from_arg_matches(&matches) {

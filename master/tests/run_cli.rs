@@ -378,3 +378,42 @@ fn a_traced_run_writes_its_best_so_far_at_every_budget() {
         generations_without_time(&cluster)
     );
 }
+
+/// A run that cannot listen (its port is taken) fails before it touches its run folder,
+/// so the same command on a free port then starts there as if nothing had happened.
+#[test]
+fn a_run_that_cannot_listen_leaves_no_run_folder() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().to_string();
+    let config = scratch("cannot-listen.toml", SMALL);
+    let out = out_dir("cannot-listen");
+    let run = |listen: &str| {
+        master(&[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--generations",
+            "1",
+            "--listen",
+            listen,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let refused = run(&port);
+    assert!(!refused.status.success());
+    let said = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        said.contains("cannot listen on") && said.contains(&port),
+        "{said}"
+    );
+    assert!(!said.contains("run started"), "{said}");
+    assert!(!out.exists(), "the failed start left {}", out.display());
+    let started = run("127.0.0.1:0");
+    assert!(
+        started.status.success(),
+        "{}",
+        String::from_utf8_lossy(&started.stderr)
+    );
+    assert!(out.join("champion.json").exists());
+}

@@ -78,6 +78,17 @@ async fn stop_signal() {
     tracing::info!("stop requested: finishing the jobs held, then leaving");
 }
 
+/// Lets a closed pipe end the process quietly, as it ends `cat` or `grep`: Rust ignores
+/// SIGPIPE, so `eant-master ... | head` would otherwise panic on its next print.
+pub fn die_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// The name this program was started as (its file's), for usage lines and messages.
 pub fn program_name(default: &str) -> String {
     std::env::args_os()
@@ -93,6 +104,7 @@ pub fn program_name(default: &str) -> String {
 /// A worker process for the tasks of `registry`: parses the command line, joins the
 /// master and returns the exit code. `eant-worker` is `main(Registry::builtin())`.
 pub fn main(registry: Registry) -> ExitCode {
+    die_on_closed_pipe();
     let program = program_name("eant-worker");
     let matches = Args::command().name(program.clone()).get_matches();
     let cli = match Args::from_arg_matches(&matches) {

@@ -270,36 +270,16 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<()> {
         Some(saved) => Exploration::resume(config.clone(), initial, saved.snapshot.clone())
             .with_context(|| format!("{}", out.join(checkpoint::FILE_NAME).display()))?,
     };
-    let (run_id, mut reporter) = match &saved {
-        Some(saved) => (
-            saved.run_id.clone(),
-            FileReporter::resume(out, saved, report)?,
-        ),
-        None => {
-            let run_id = run_id(&config);
-            let overwrite = matches!(start, Start::New { overwrite: true });
-            let reporter =
-                FileReporter::create(out, overwrite, run_id.clone(), task.fingerprint(), report)?;
-            (run_id, reporter)
-        }
+    let run_id = match &saved {
+        Some(saved) => saved.run_id.clone(),
+        None => run_id(&config),
     };
     let threads = threads_or_every_core(args.threads);
-    tracing::info!(
-        run_id,
-        out = %out.display(),
-        resumed_at = saved.as_ref().map(|s| s.snapshot.generation),
-        seed = config.seed,
-        strategy = config.strategy.name(),
-        generations = config.generations,
-        threads,
-        task = config.task,
-        fingerprint = %task.fingerprint(),
-        "run started"
-    );
-    let summary = if args.in_process {
-        continue_in_process(task.as_ref(), exploration, threads, &mut reporter)?
+    // The master listens before the run folder is touched: a run that cannot start (its
+    // port in use, say) leaves nothing behind to refuse or resume.
+    let cluster = if args.in_process {
+        None
     } else {
-        let spec = eant_proto::convert::task_spec(&wire);
         let options = crate::modes::cluster::ClusterOptions {
             run_id: run_id.clone(),
             listen: args.listen,
@@ -315,7 +295,31 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<()> {
             tls: listen.tls,
             registry: registry.clone(),
         };
-        on_cluster(task, spec, options, exploration, &mut reporter)?
+        let spec = eant_proto::convert::task_spec(&wire);
+        Some(Listening::start(Arc::clone(&task), spec, options)?)
+    };
+    let mut reporter = match &saved {
+        Some(saved) => FileReporter::resume(out, saved, report)?,
+        None => {
+            let overwrite = matches!(start, Start::New { overwrite: true });
+            FileReporter::create(out, overwrite, run_id.clone(), task.fingerprint(), report)?
+        }
+    };
+    tracing::info!(
+        run_id,
+        out = %out.display(),
+        resumed_at = saved.as_ref().map(|s| s.snapshot.generation),
+        seed = config.seed,
+        strategy = config.strategy.name(),
+        generations = config.generations,
+        threads,
+        task = config.task,
+        fingerprint = %task.fingerprint(),
+        "run started"
+    );
+    let summary = match cluster {
+        None => continue_in_process(task.as_ref(), exploration, threads, &mut reporter)?,
+        Some(cluster) => cluster.drive(task.as_ref(), exploration, &mut reporter)?,
     };
     finish(registry, &config, out, &run_id, &summary, &reporter)
 }
@@ -349,35 +353,50 @@ impl Listen {
     }
 }
 
-/// The generation loop on the cluster: the servers on a runtime, the loop on this thread.
-fn on_cluster(
-    task: Arc<dyn Task>,
-    spec: eant_proto::v1::TaskSpec,
-    options: crate::modes::cluster::ClusterOptions,
-    exploration: Exploration,
-    reporter: &mut FileReporter,
-) -> Result<RunSummary> {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the runtime")?;
-    let mut cluster = runtime.block_on(crate::modes::cluster::Cluster::start(
-        Arc::clone(&task),
-        spec,
-        options,
-    ))?;
-    let summary = drive(
-        task.as_ref(),
-        exploration,
-        &mut cluster.runner(runtime.handle().clone()),
-        reporter,
-    );
-    let interrupted = matches!(
-        summary,
-        Err(DriverError::Runner(RunnerError::Interrupted { .. }))
-    );
-    runtime.block_on(cluster.shutdown(interrupted))?;
-    Ok(summary?)
+/// A master that listens: its servers on a runtime of their own.
+struct Listening {
+    runtime: tokio::runtime::Runtime,
+    cluster: crate::modes::cluster::Cluster,
+}
+
+impl Listening {
+    /// Binds the master's address and starts its servers and embedded workers.
+    fn start(
+        task: Arc<dyn Task>,
+        spec: eant_proto::v1::TaskSpec,
+        options: crate::modes::cluster::ClusterOptions,
+    ) -> Result<Self> {
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .context("starting the runtime")?;
+        let cluster =
+            runtime.block_on(crate::modes::cluster::Cluster::start(task, spec, options))?;
+        Ok(Listening { runtime, cluster })
+    }
+
+    /// The generation loop on this thread, its jobs through the cluster; then the
+    /// servers stop.
+    fn drive(
+        mut self,
+        task: &dyn Task,
+        exploration: Exploration,
+        reporter: &mut FileReporter,
+    ) -> Result<RunSummary> {
+        let handle = self.runtime.handle().clone();
+        let summary = drive(
+            task,
+            exploration,
+            &mut self.cluster.runner(handle),
+            reporter,
+        );
+        let interrupted = matches!(
+            summary,
+            Err(DriverError::Runner(RunnerError::Interrupted { .. }))
+        );
+        self.runtime.block_on(self.cluster.shutdown(interrupted))?;
+        Ok(summary?)
+    }
 }
 
 /// The run's end: the task's files and words, and its Figure 3 where the task draws one.
