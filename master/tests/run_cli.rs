@@ -409,7 +409,11 @@ fn a_run_that_cannot_listen_leaves_no_run_folder() {
     );
     assert!(!said.contains("run started"), "{said}");
     assert!(!out.exists(), "the failed start left {}", out.display());
-    let started = run("127.0.0.1:0");
+    let out_of_range = run("127.0.0.1:99999");
+    let said = String::from_utf8_lossy(&out_of_range.stderr);
+    assert!(!out_of_range.status.success() && said.contains("0 to 65535"), "{said}");
+    // A host name is resolved (here to loopback).
+    let started = run("localhost:0");
     assert!(
         started.status.success(),
         "{}",

@@ -78,8 +78,8 @@ pub struct RunArgs {
     /// external workers.
     #[arg(long)]
     pub workers: Option<usize>,
-    /// The address the master listens on.
-    #[arg(long, default_value = "127.0.0.1:50051")]
+    /// The address the master listens on: IP:PORT or HOST:PORT (e.g. localhost:50051).
+    #[arg(long, default_value = "127.0.0.1:50051", value_parser = listen_address)]
     pub listen: std::net::SocketAddr,
     /// Run the engine in this process, without the cluster.
     #[arg(long)]
@@ -107,6 +107,29 @@ pub struct RunArgs {
     /// The private key (PEM) of --tls-cert.
     #[arg(long, requires = "tls_cert")]
     pub tls_key: Option<PathBuf>,
+}
+
+/// `--listen`: an IP address and port, or a host name (resolved now) and port; the error
+/// says which part is wrong.
+pub fn listen_address(text: &str) -> Result<std::net::SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    if let Ok(address) = text.parse() {
+        return Ok(address);
+    }
+    let Some((host, port)) = text.rsplit_once(':') else {
+        return Err(format!(
+            "{text:?} has no port: write HOST:PORT, e.g. 127.0.0.1:50051"
+        ));
+    };
+    let port: u16 = port
+        .parse()
+        .map_err(|_| format!("port {port:?} is not a number from 0 to 65535"))?;
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    (host, port)
+        .to_socket_addrs()
+        .map_err(|e| format!("cannot resolve host {host:?}: {e}"))?
+        .next()
+        .ok_or_else(|| format!("host {host:?} has no address"))
 }
 
 /// `--threads`, or every core this process may use.
@@ -451,4 +474,34 @@ fn finish(
     }
     println!("results in {}: {}", out.display(), files.join(", "));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn listen_takes_host_names_and_says_what_is_wrong() {
+        assert_eq!(
+            listen_address("127.0.0.1:50051").unwrap(),
+            "127.0.0.1:50051".parse().unwrap()
+        );
+        assert_eq!(
+            listen_address("[::1]:7").unwrap(),
+            "[::1]:7".parse().unwrap()
+        );
+        assert!(
+            listen_address("localhost:50052")
+                .unwrap()
+                .ip()
+                .is_loopback()
+        );
+        let range = listen_address("127.0.0.1:99999").unwrap_err();
+        assert!(
+            range.contains("99999") && range.contains("0 to 65535"),
+            "{range}"
+        );
+        let bare = listen_address("localhost").unwrap_err();
+        assert!(bare.contains("no port"), "{bare}");
+    }
 }
