@@ -411,7 +411,10 @@ fn a_run_that_cannot_listen_leaves_no_run_folder() {
     assert!(!out.exists(), "the failed start left {}", out.display());
     let out_of_range = run("127.0.0.1:99999");
     let said = String::from_utf8_lossy(&out_of_range.stderr);
-    assert!(!out_of_range.status.success() && said.contains("0 to 65535"), "{said}");
+    assert!(
+        !out_of_range.status.success() && said.contains("0 to 65535"),
+        "{said}"
+    );
     // A host name is resolved (here to loopback).
     let started = run("localhost:0");
     assert!(
