@@ -181,13 +181,16 @@ fn with_tasks(command: clap::Command, registry: &Registry) -> clap::Command {
 /// A master process for the tasks of `registry`: parses the command line, runs the
 /// command, and returns the exit code. `eant-master` is `main(Registry::builtin())`.
 pub fn main(registry: Registry) -> ExitCode {
-    eant_worker::cli::die_on_closed_pipe();
     let program = eant_worker::cli::program_name("eant-master");
     let matches = with_tasks(Cli::command().name(program.clone()), &registry).get_matches();
     let cli = match Cli::from_arg_matches(&matches) {
         Ok(cli) => cli,
         Err(err) => err.exit(),
     };
+    // The tools print and end; `run` serves workers, whose sockets must not kill it.
+    if !matches!(cli.command, Command::Run(_)) {
+        eant_worker::cli::die_on_closed_pipe();
+    }
     init_logging(cli.log_format);
     if let Err(err) = eant_common::simd::set_default_kernel(cli.kernel) {
         eprintln!("{program}: --kernel: {err}");

@@ -79,7 +79,9 @@ async fn stop_signal() {
 }
 
 /// Lets a closed pipe end the process quietly, as it ends `cat` or `grep`: Rust ignores
-/// SIGPIPE, so `eant-master ... | head` would otherwise panic on its next print.
+/// SIGPIPE, so `eant-master eval ... | head` would otherwise panic on its next print.
+/// Only for commands that serve no network: a server writing to a peer that has just
+/// died gets SIGPIPE too, and must survive it (so never in a worker or a master's run).
 pub fn die_on_closed_pipe() {
     #[cfg(unix)]
     // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
@@ -104,7 +106,6 @@ pub fn program_name(default: &str) -> String {
 /// A worker process for the tasks of `registry`: parses the command line, joins the
 /// master and returns the exit code. `eant-worker` is `main(Registry::builtin())`.
 pub fn main(registry: Registry) -> ExitCode {
-    die_on_closed_pipe();
     let program = program_name("eant-worker");
     let matches = Args::command().name(program.clone()).get_matches();
     let cli = match Args::from_arg_matches(&matches) {
