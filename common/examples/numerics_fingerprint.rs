@@ -15,11 +15,11 @@ use rand_chacha::ChaCha8Rng;
 
 fn main() {
     println!("detmath {:016x}", detmath::fingerprint());
-    let servo = ServoTask::new(PoseSet::Test);
+    let servo = ServoTask::new(PoseSet::Paper937);
     println!("servo3 test {}", servo.fingerprint());
     println!(
         "servo3 train {}",
-        ServoTask::new(PoseSet::Train).fingerprint()
+        ServoTask::new(PoseSet::Extra2000).fingerprint()
     );
     let settings = PoleSettings {
         cart_friction: false,

@@ -37,8 +37,8 @@ fn main() {
     let budgets: Vec<u64> = list(args.get(2), "10000,30000");
     // FIT=train fits to the 2000 poses and holds out the 937.
     let (fit, held) = match std::env::var("FIT").as_deref() {
-        Ok("train") => (PoseSet::Train, PoseSet::Test),
-        _ => (PoseSet::Test, PoseSet::Train),
+        Ok("train") => (PoseSet::Extra2000, PoseSet::Paper937),
+        _ => (PoseSet::Paper937, PoseSet::Extra2000),
     };
     // MARGIN=m fits to the objective with a scoring margin of m mm; every reported
     // error but "best" (the objective) is the paper's e.

@@ -24,7 +24,7 @@ fn main() {
         let kernel = name.parse().expect("a kernel name");
         eant_common::simd::set_default_kernel(kernel).expect("a kernel this CPU runs");
     }
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     // A grown champion too: beyond-robust's, 40 neurons and 180 weights, with its own weights.
     let champion = Genome::from_json(include_str!(

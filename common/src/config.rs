@@ -595,15 +595,27 @@ mod tests {
         );
         assert_eq!(RunConfig::from_toml(&custom.to_toml()).unwrap(), custom);
         let beyond = RunConfig::from_toml(
-            "[cmaes]\nchild_sigma0 = 0.01\nfevals_per_weight = 300\n[servo]\nfitness_set = \"train\"\nfitness_margin = 0.03\n",
+            "[cmaes]\nchild_sigma0 = 0.01\nfevals_per_weight = 300\n[servo]\nfitness_set = \"extra2000\"\nfitness_margin = 0.03\n",
         )
         .unwrap();
         let servo = ServoSettings::of(&beyond).unwrap();
         assert_eq!(
             (servo.fitness_set, servo.fitness_margin),
-            (PoseSet::Train, 0.03)
+            (PoseSet::Extra2000, 0.03)
         );
         assert_eq!(RunConfig::from_toml(&beyond.to_toml()).unwrap(), beyond);
+        assert!(beyond.to_toml().contains("fitness_set = \"extra2000\""));
+        // The names before the sets were named by what they are still read, for a release.
+        let old = RunConfig::from_toml("[servo]\nfitness_set = \"train\"\n").unwrap();
+        assert_eq!(
+            ServoSettings::of(&old).unwrap().fitness_set,
+            PoseSet::Extra2000
+        );
+        let old = RunConfig::from_toml("[servo]\nfitness_set = \"test\"\n").unwrap();
+        assert_eq!(
+            ServoSettings::of(&old).unwrap().fitness_set,
+            PoseSet::Paper937
+        );
     }
 
     #[test]
@@ -650,9 +662,12 @@ mod tests {
         let margin = refused("[servo]\nfitness_margin = 0.5\n");
         assert!(margin.contains("servo.fitness_margin"), "{margin}");
         let set = refused("[servo]\nfitness_set = \"validation\"\n");
-        assert!(set.contains("validation"), "{set}");
+        assert!(
+            set.contains("validation") && set.contains("paper937") && set.contains("extra2000"),
+            "{set}"
+        );
         // The servo task's keys live in its section.
-        let top = refused("fitness_set = \"train\"\n");
+        let top = refused("fitness_set = \"extra2000\"\n");
         assert!(top.contains("fitness_set"), "{top}");
         let servo_key = refused("[servo]\nposes = 3\n");
         assert!(

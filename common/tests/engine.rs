@@ -50,7 +50,7 @@ fn same_seed_same_run_whatever_the_threads_and_different_seeds_differ() {
 
 #[test]
 fn a_short_servo_run_beats_no_move_and_the_image_jacobian() {
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let config = RunConfig {
         seed: 1,
         generations: 2,

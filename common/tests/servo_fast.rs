@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 
 #[test]
 fn minimal_genome_with_zero_weights_is_exactly_the_no_move_error() {
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let g = Genome::minimal(10, 3).unwrap();
     let no_move = task.evaluate_normative(baseline::no_move).error;
     assert_eq!(no_move, 2721.771877864912);
@@ -24,7 +24,7 @@ fn minimal_genome_with_zero_weights_is_exactly_the_no_move_error() {
 
 #[test]
 fn fast_path_matches_the_normative_path_on_random_genomes() {
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let ops = MutationSettings::default();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let (mut hidden, mut jumpers, mut lost, mut touched) = (0, 0, 0, 0);
@@ -89,7 +89,7 @@ fn fast_path_matches_the_normative_path_on_random_genomes() {
 
 #[test]
 fn evaluator_refuses_wrong_shapes_and_non_finite_weights() {
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let err = task
         .evaluator(&Genome::minimal(9, 3).unwrap())
         .err()
@@ -117,28 +117,28 @@ fn evaluator_refuses_wrong_shapes_and_non_finite_weights() {
 
 #[test]
 fn fingerprint_is_stable_and_tells_the_sets_apart() {
-    let test = ServoTask::new(PoseSet::Test);
-    let again = ServoTask::new(PoseSet::Test);
+    let test = ServoTask::new(PoseSet::Paper937);
+    let again = ServoTask::new(PoseSet::Paper937);
     assert_eq!(test.fingerprint(), again.fingerprint());
     // Pinned literals: a change here means workers built before it simulate another task.
     // They moved when pose generation and the maths fingerprint came to detmath.
     assert_eq!(test.fingerprint(), "77e7d3d85f7c07a9");
     assert_eq!(
-        ServoTask::new(PoseSet::Train).fingerprint(),
+        ServoTask::new(PoseSet::Extra2000).fingerprint(),
         "fc8c709bb750d563"
     );
     assert_ne!(
         test.fingerprint(),
-        ServoTask::new(PoseSet::Train).fingerprint()
+        ServoTask::new(PoseSet::Extra2000).fingerprint()
     );
 }
 
 #[test]
 fn a_margin_scores_markers_near_the_edge_as_lost_on_both_paths() {
-    let spec = ServoTask::new(PoseSet::Test);
-    let strict = ServoTask::with_margin(PoseSet::Test, 0.05).unwrap();
+    let spec = ServoTask::new(PoseSet::Paper937);
+    let strict = ServoTask::with_margin(PoseSet::Paper937, 0.05).unwrap();
     assert_eq!(
-        ServoTask::with_margin(PoseSet::Test, 0.0)
+        ServoTask::with_margin(PoseSet::Paper937, 0.0)
             .unwrap()
             .fingerprint(),
         spec.fingerprint(),
@@ -146,7 +146,9 @@ fn a_margin_scores_markers_near_the_edge_as_lost_on_both_paths() {
     );
     assert_ne!(strict.fingerprint(), spec.fingerprint());
     for bad in [-0.01, 0.5, f64::NAN] {
-        let err = ServoTask::with_margin(PoseSet::Test, bad).err().unwrap();
+        let err = ServoTask::with_margin(PoseSet::Paper937, bad)
+            .err()
+            .unwrap();
         assert!(err.to_string().contains("scoring margin"), "{err}");
     }
     // Random linear controllers, gentle to wild: the margin never lowers a pose's error,

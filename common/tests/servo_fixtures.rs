@@ -12,7 +12,7 @@ fn bits(v: f64) -> u64 {
 
 #[test]
 fn test_set_matches_every_pose_and_per_pose_baseline_bit_for_bit() {
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let ys = *task.y_star();
     let no_move = task.evaluate_normative(baseline::no_move);
     let jacobian = task.evaluate_normative(|o| baseline::jacobian(o, &ys));
@@ -71,7 +71,7 @@ fn json_numbers(value: &serde_json::Value) -> Vec<f64> {
 fn first_pose_matches_the_check_file() {
     let check: serde_json::Value = serde_json::from_str(CHECK_JSON).unwrap();
     let first = &check["first_pose"];
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let start = &task.starts()[0];
     let r: Vec<f64> = start.pose.r.iter().flatten().copied().collect();
     let y: Vec<f64> = start.observation.y.iter().flatten().copied().collect();
@@ -94,7 +94,7 @@ fn first_pose_matches_the_check_file() {
 
 #[test]
 fn reference_variants_match_the_calibration_table() {
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let all: std::collections::BTreeMap<_, _> = baseline::all(&task).into_iter().collect();
     let near = |key: &str, table: f64| {
         let v = all[key];

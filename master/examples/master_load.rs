@@ -257,7 +257,7 @@ fn main() {
         inputs: 10,
         outputs: 3,
     });
-    let servo: Arc<dyn Task> = Arc::new(ServoTask::new(PoseSet::Test));
+    let servo: Arc<dyn Task> = Arc::new(ServoTask::new(PoseSet::Paper937));
     // Three repeats of each: this VM has slow phases, so read the best of them.
     for task in [quadratic, servo] {
         for (clients, jobs) in [(1, 1_000), (200, 10_000)] {

@@ -42,20 +42,30 @@ enum LogFormat {
     Json,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum Set {
-    /// The paper's 937 fitness poses.
-    Test,
-    /// The 2000 held-out poses.
-    Train,
+/// A `--set` as given: the pose set, and whether it was named by a deprecated alias
+/// (warned about once logging is set up).
+#[derive(Clone, Copy, Debug)]
+struct SetArg {
+    set: PoseSet,
+    deprecated: bool,
 }
 
-impl From<Set> for PoseSet {
-    fn from(s: Set) -> Self {
-        match s {
-            Set::Test => PoseSet::Test,
-            Set::Train => PoseSet::Train,
+fn parse_set(name: &str) -> Result<SetArg, String> {
+    PoseSet::from_name(name)
+        .map(|(set, deprecated)| SetArg { set, deprecated })
+        .map_err(|e| e.to_string())
+}
+
+impl SetArg {
+    fn warned(self) -> PoseSet {
+        if self.deprecated {
+            tracing::warn!(
+                "--set {} is deprecated and will be refused in the next release; write --set {}",
+                self.set.deprecated_name(),
+                self.set.name()
+            );
         }
+        self.set
     }
 }
 
@@ -84,8 +94,10 @@ enum Command {
     },
     /// Print the error of each baseline controller on the servo task.
     Baseline {
-        #[arg(long, value_enum, default_value = "test")]
-        set: Set,
+        /// The poses: paper937 (the paper's 937 fitness poses) or extra2000 (the 2000
+        /// after them).
+        #[arg(long, value_parser = parse_set, default_value = "paper937")]
+        set: SetArg,
         /// One JSON object instead of a table.
         #[arg(long)]
         json: bool,
@@ -234,7 +246,7 @@ fn run(cli: Cli, registry: Registry) -> Result<()> {
             generations,
             budgets,
         } => table::table(&registry, &runs, &generations, &budgets)?,
-        Command::Baseline { set, json } => tools::baseline(set.into(), json)?,
+        Command::Baseline { set, json } => tools::baseline(set.warned(), json)?,
         Command::Eval(args) => tools::eval(&registry, &args)?,
         Command::Seeds(args) => {
             seeds::seeds(&registry, &args)?;

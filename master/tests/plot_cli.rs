@@ -135,7 +135,7 @@ fn a_run_fitted_on_the_training_poses_is_drawn_on_the_937() {
     let dir = run_dir("train", "cmaes", &[]);
     std::fs::write(
         dir.join("config.toml"),
-        "strategy = \"cmaes\"\n[servo]\nfitness_set = \"train\"\n",
+        "strategy = \"cmaes\"\n[servo]\nfitness_set = \"extra2000\"\n",
     )
     .unwrap();
     // best_error is on the 2000 poses, above both reference lines; the held-out column
@@ -243,7 +243,7 @@ fn the_evaluations_axis_puts_eant_and_a_traced_fixed_network_at_equal_cost() {
     let fixed = run_dir("fixed-evals", "cmaes", &[]);
     std::fs::write(
         fixed.join("config.toml"),
-        "initial_hidden = 8\ngenerations = 1\nruns_per_individual = 1\n[servo]\nfitness_set = \"train\"\n",
+        "initial_hidden = 8\ngenerations = 1\nruns_per_individual = 1\n[servo]\nfitness_set = \"extra2000\"\n",
     )
     .unwrap();
     std::fs::write(

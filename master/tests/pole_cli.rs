@@ -283,7 +283,7 @@ fn pole_commands_refuse_bad_input_naming_it() {
         "--task",
         "dpnv",
         "--setting",
-        "fitness_set=train",
+        "fitness_set=extra2000",
     ]));
     assert!(
         said.contains("fitness_set") && said.contains("pole"),

@@ -154,12 +154,12 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
     assert!(best < 2721.0, "the run improved on no move: {best}");
 
     // Each generation's champion is scored on the held-out poses too; the last one is
-    // the champion file's, as `eval --setting fitness_set=train` finds it.
+    // the champion file's, as `eval --setting fitness_set=extra2000` finds it.
     let heldout = master(&[
         "eval",
         one.join("champion.json").to_str().unwrap(),
         "--setting",
-        "fitness_set=train",
+        "fitness_set=extra2000",
         "--json",
     ]);
     let said: serde_json::Value = serde_json::from_slice(&heldout.stdout).unwrap();
@@ -206,7 +206,7 @@ fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
     // over max_fevals = 120).
     let beyond = format!(
         "{SMALL}child_sigma0 = 0.02\nfevals_per_weight = 8\n\
-         [servo]\nfitness_set = \"train\"\nfitness_margin = 0.03\n"
+         [servo]\nfitness_set = \"extra2000\"\nfitness_margin = 0.03\n"
     );
     let cluster = run_config("beyond-cluster", &beyond, "2", &[]);
     let in_process = run_config("beyond-in-process", &beyond, "1", &["--in-process"]);
@@ -219,14 +219,14 @@ fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
     let best = last["best_error"].as_f64().unwrap();
     let error = last["champion_error"].as_f64().unwrap();
     let heldout = last["champion_heldout_error"].as_f64().unwrap();
-    assert_eq!(champion_error(&cluster, "train"), error);
+    assert_eq!(champion_error(&cluster, "extra2000"), error);
     // best_error comes from the fast path, champion_error from the normative one; they
     // agree to 1e-9 relative, not to the bit.
     assert!(
         best >= error * (1.0 - 1e-12),
         "the margin never lowers e: {best} vs {error}"
     );
-    assert_eq!(champion_error(&cluster, "test"), heldout);
+    assert_eq!(champion_error(&cluster, "paper937"), heldout);
     // Generation 0: 3 runs of whole iterations of λ = 4 + ⌊3 ln 30⌋ = 14 within 240
     // evaluations, plus each run's start (120 alone would allow 8 iterations, not 17).
     let lambda = 4 + (3.0 * 30f64.ln()).floor() as u64;
@@ -238,7 +238,7 @@ fn the_beyond_paper_keys_reach_the_workers_and_the_training_set_is_fitted() {
     );
     let config = std::fs::read_to_string(cluster.join("config.toml")).unwrap();
     for key in [
-        "fitness_set = \"train\"",
+        "fitness_set = \"extra2000\"",
         "fitness_margin = 0.03",
         "child_sigma0 = 0.02",
         "fevals_per_weight = 8",
@@ -326,7 +326,7 @@ fn bad_settings_are_refused_naming_the_key() {
 #[test]
 fn a_traced_run_writes_its_best_so_far_at_every_budget() {
     let traced = "generations = 1\ninitial_hidden = 2\nruns_per_individual = 1\n\
-                  trace_runs = true\n[cmaes]\nmax_fevals = 2100\n[servo]\nfitness_set = \"train\"\n";
+                  trace_runs = true\n[cmaes]\nmax_fevals = 2100\n[servo]\nfitness_set = \"extra2000\"\n";
     let cluster = run_config("traced-cluster", traced, "2", &[]);
     let in_process = run_config("traced-in-process", traced, "1", &["--in-process"]);
     let read = |dir: &Path| std::fs::read_to_string(dir.join("trace.jsonl")).unwrap();

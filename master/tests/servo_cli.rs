@@ -17,16 +17,54 @@ fn json(out: &Output) -> serde_json::Value {
 #[test]
 fn baseline_json_reports_every_controller_exactly() {
     let v = json(&master(&["baseline", "--json"]));
-    assert_eq!(v["set"], "test");
+    assert_eq!(v["set"], "paper937");
     assert_eq!(v["poses"], 937);
     assert_eq!(v["no_move"].as_f64(), Some(2721.771877864912));
     assert_eq!(v["jacobian"].as_f64(), Some(1391.0102447676131));
     for key in ["jacobian_current", "jacobian_true_depth", "jacobian_mean"] {
         assert!(v[key].as_f64().is_some_and(f64::is_finite), "{key}");
     }
-    let train = json(&master(&["baseline", "--json", "--set", "train"]));
-    assert_eq!(train["poses"], 2000);
-    assert_ne!(train["no_move"], v["no_move"]);
+    let extra = json(&master(&["baseline", "--json", "--set", "extra2000"]));
+    assert_eq!(extra["set"], "extra2000");
+    assert_eq!(extra["poses"], 2000);
+    assert_ne!(extra["no_move"], v["no_move"]);
+}
+
+#[test]
+fn the_old_pose_set_names_still_work_with_a_warning() {
+    let old = master(&["baseline", "--json", "--set", "train"]);
+    let warned = String::from_utf8_lossy(&old.stderr).into_owned();
+    assert!(
+        warned.contains("deprecated") && warned.contains("extra2000"),
+        "{warned}"
+    );
+    assert_eq!(
+        json(&old),
+        json(&master(&["baseline", "--json", "--set", "extra2000"]))
+    );
+    let unknown = master(&["baseline", "--set", "holdout"]);
+    assert!(!unknown.status.success());
+    let said = String::from_utf8_lossy(&unknown.stderr);
+    assert!(
+        said.contains("paper937") && said.contains("holdout"),
+        "{said}"
+    );
+    // A config that still says `train` is read the same way, and warned about.
+    let minimal = master(&["genome", "minimal"]);
+    let file = scratch(
+        "minimal-old-set.json",
+        &String::from_utf8(minimal.stdout).unwrap(),
+    );
+    let eval = master(&[
+        "eval",
+        file.to_str().unwrap(),
+        "--setting",
+        "fitness_set=train",
+        "--json",
+    ]);
+    let warned = String::from_utf8_lossy(&eval.stderr).into_owned();
+    assert!(warned.contains("deprecated"), "{warned}");
+    assert_eq!(json(&eval)["poses"], 2000);
 }
 
 #[test]

@@ -39,7 +39,7 @@ fn stdout_of(args: &[&str]) -> String {
 
 #[test]
 fn rows_put_each_pose_set_in_its_column() {
-    let train = run_dir("train", "[servo]\nfitness_set = \"train\"\n");
+    let train = run_dir("train", "[servo]\nfitness_set = \"extra2000\"\n");
     let test = run_dir("test", "");
     let text = stdout_of(&[
         "table",
@@ -62,7 +62,7 @@ fn rows_put_each_pose_set_in_its_column() {
     assert_eq!(
         rows[3],
         format!(
-            "| {name}, generation 1 | train | 300.00 | 600.00 | 0.283 | 0.300 / 0.320 | +7 % | 4 / 40 | 60,000 | 2 s |"
+            "| {name}, generation 1 | extra2000 | 300.00 | 600.00 | 0.283 | 0.300 / 0.320 | +7 % | 4 / 40 | 60,000 | 2 s |"
         )
     );
     // Fitted on the 937: the other way round, a gap of 300/2000 against 600/937.
@@ -103,10 +103,10 @@ fn a_missing_generation_or_field_is_named() {
 /// being one more evaluation); a budget nothing fits in, or one mixed with --at, is named.
 #[test]
 fn rows_at_budgets_take_the_champion_within_each() {
-    let eant = run_dir("budget-eant", "[servo]\nfitness_set = \"train\"\n");
+    let eant = run_dir("budget-eant", "[servo]\nfitness_set = \"extra2000\"\n");
     let fixed = run_dir(
         "budget-fixed",
-        "initial_hidden = 8\ngenerations = 1\nruns_per_individual = 1\n[servo]\nfitness_set = \"train\"\n",
+        "initial_hidden = 8\ngenerations = 1\nruns_per_individual = 1\n[servo]\nfitness_set = \"extra2000\"\n",
     );
     std::fs::write(
         fixed.join("trace.jsonl"),
@@ -138,7 +138,7 @@ fn rows_at_budgets_take_the_champion_within_each() {
     );
     assert!(
         rows[0].starts_with(&format!(
-            "| {e}, budget 30,000, generation 0 | train | 350.00 | 700.00 |"
+            "| {e}, budget 30,000, generation 0 | extra2000 | 350.00 | 700.00 |"
         )),
         "{text}"
     );
@@ -147,14 +147,18 @@ fn rows_at_budgets_take_the_champion_within_each() {
         "{text}"
     );
     assert!(
-        rows[2].starts_with(&format!("| {f}, budget 30,000 | train | 350.00 | 750.00 |")),
+        rows[2].starts_with(&format!(
+            "| {f}, budget 30,000 | extra2000 | 350.00 | 750.00 |"
+        )),
         "{text}"
     );
     assert_eq!(rows.len(), 4, "{text}");
     let early = stdout_of(&["table", fixed.to_str().unwrap(), "--budget", "2000"]);
     let row = early.lines().nth(2).unwrap();
     assert!(
-        row.starts_with(&format!("| {f}, budget 2,000 | train | 400.00 | 800.00 |")),
+        row.starts_with(&format!(
+            "| {f}, budget 2,000 | extra2000 | 400.00 | 800.00 |"
+        )),
         "{early}"
     );
     assert!(row.ends_with("| 2,001 | – |"), "{early}");

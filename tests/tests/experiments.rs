@@ -67,7 +67,7 @@ fn the_robust_preset_is_the_beyond_one_fitted_to_the_training_poses_with_a_margi
     expected.sections.insert(
         "servo".into(),
         toml::Table::try_from(ServoSettings {
-            fitness_set: PoseSet::Train,
+            fitness_set: PoseSet::Extra2000,
             fitness_margin: 0.03,
         })
         .unwrap(),
@@ -80,7 +80,7 @@ fn the_fixed_preset_is_cmaes_alone_on_a_hidden_layer_fitted_to_the_training_pose
     let fixed = preset("fixed.toml");
     assert_eq!(fixed.initial_hidden, Some(8));
     assert_eq!((fixed.generations, fixed.runs_per_individual), (1, 1));
-    assert_eq!(servo(&fixed).fitness_set, PoseSet::Train);
+    assert_eq!(servo(&fixed).fitness_set, PoseSet::Extra2000);
     assert_eq!(
         (fixed.cmaes.sigma0, fixed.cmaes.max_fevals),
         (0.03, 1_000_000)
@@ -100,8 +100,8 @@ fn the_exported_champions_score_what_is_published() {
     let scores: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("scores.json")).unwrap()).unwrap();
     let sets = [
-        ("test", ServoTask::new(PoseSet::Test)),
-        ("train", ServoTask::new(PoseSet::Train)),
+        ("paper937", ServoTask::new(PoseSet::Paper937)),
+        ("extra2000", ServoTask::new(PoseSet::Extra2000)),
     ];
     let published = scores.as_object().unwrap();
     assert!(published.len() >= 4, "{published:?}");
@@ -129,8 +129,8 @@ fn the_committed_traces_score_what_they_say() {
 
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results/fixed");
     let (test, train) = (
-        ServoTask::new(PoseSet::Test),
-        ServoTask::new(PoseSet::Train),
+        ServoTask::new(PoseSet::Paper937),
+        ServoTask::new(PoseSet::Extra2000),
     );
     let mut traces = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {

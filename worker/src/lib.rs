@@ -434,21 +434,21 @@ mod tests {
         let spec_task = build(&spec("")).unwrap();
         assert_eq!(
             spec_task.fingerprint(),
-            ServoTask::new(PoseSet::Test).fingerprint()
+            ServoTask::new(PoseSet::Paper937).fingerprint()
         );
         let strict = build(&spec(
-            "[servo]\nfitness_set = \"train\"\nfitness_margin = 0.03\n",
+            "[servo]\nfitness_set = \"extra2000\"\nfitness_margin = 0.03\n",
         ))
         .unwrap();
         assert_eq!(
             strict.fingerprint(),
-            ServoTask::with_margin(PoseSet::Train, 0.03)
+            ServoTask::with_margin(PoseSet::Extra2000, 0.03)
                 .unwrap()
                 .fingerprint()
         );
         let said = |s: v1::TaskSpec| format!("{:#}", build(&s).err().unwrap());
         let margin = v1::TaskSpec {
-            settings: r#"{"fitness_set":"test","fitness_margin":0.7}"#.into(),
+            settings: r#"{"fitness_set":"paper937","fitness_margin":0.7}"#.into(),
             ..spec("")
         };
         assert!(said(margin).contains("scoring margin"));

@@ -21,8 +21,8 @@ pub const TASK_NAME: &str = "servo3";
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServoSettings {
-    /// The poses the fitness sums over: `test` (the paper's 937) or `train` (the 2000
-    /// training poses). Each champion is also scored on the other set.
+    /// The poses the fitness sums over: `paper937` (the paper's 937) or `extra2000` (the
+    /// 2000 after them). Each champion is also scored on the other set, held out.
     pub fitness_set: PoseSet,
     /// Fit to a stricter objective: markers within this many mm of the chip's edge
     /// (8/3 × 2 mm) count as lost. 0: the paper's e. Every reported error is the
@@ -33,7 +33,7 @@ pub struct ServoSettings {
 impl Default for ServoSettings {
     fn default() -> Self {
         ServoSettings {
-            fitness_set: PoseSet::Test,
+            fitness_set: PoseSet::Paper937,
             fitness_margin: 0.0,
         }
     }
@@ -59,6 +59,12 @@ impl TaskDefinition for ServoDefinition {
 
     fn name(&self) -> &'static str {
         TASK_NAME
+    }
+
+    /// 2: the pose sets are sent as `paper937` / `extra2000`, which a build of
+    /// version 1 cannot read.
+    fn settings_version(&self) -> u32 {
+        2
     }
 
     fn about(&self) -> &'static str {
@@ -119,7 +125,7 @@ impl ServoReport {
 /// The classic controllers' errors on the paper's 937 poses, (label, e): the reference
 /// lines of every servo figure.
 pub fn reference_lines() -> Vec<(String, f64)> {
-    let task = ServoTask::new(PoseSet::Test);
+    let task = ServoTask::new(PoseSet::Paper937);
     let ys = *task.y_star();
     let no_move = task.evaluate_normative(baseline::no_move).error;
     let jacobian = task

@@ -54,31 +54,112 @@ pub const MAX_MARGIN: f64 = 0.5;
 #[error("the scoring margin must be in [0, {MAX_MARGIN}) mm, not {0}")]
 pub struct MarginError(pub f64);
 
-/// Which pose set a task uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+/// Which pose set a task uses, named by what it is: which set a run fits to, and so
+/// which one holds its champions out, is the run's choice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 pub enum PoseSet {
-    /// The 937 poses of the paper's fitness.
-    Test,
-    /// The 2000 poses after them: the spec's recommended training set.
-    Train,
+    /// The 937 poses of the paper's fitness (`paper937`).
+    #[serde(rename = "paper937")]
+    Paper937,
+    /// The 2000 poses after them (`extra2000`): the spec's recommended fitting set when
+    /// the paper's 937 are held out.
+    #[serde(rename = "extra2000")]
+    Extra2000,
 }
 
+/// A pose-set name that is neither current nor a deprecated alias.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "no pose set is called `{0}`: the sets are `paper937` (the paper's 937 poses) and `extra2000` (the 2000 after them)"
+)]
+pub struct UnknownPoseSet(pub String);
+
 impl PoseSet {
-    /// The set's name as the config writes it: `test` or `train`.
+    /// Both sets, the paper's first.
+    pub const ALL: [PoseSet; 2] = [PoseSet::Paper937, PoseSet::Extra2000];
+
+    /// The set's name as configs, flags, files and tables write it.
     pub fn name(self) -> &'static str {
         match self {
-            PoseSet::Test => "test",
-            PoseSet::Train => "train",
+            PoseSet::Paper937 => "paper937",
+            PoseSet::Extra2000 => "extra2000",
         }
+    }
+
+    /// The name this set had before it was named by what it is (`test`, `train`): read,
+    /// with a deprecation warning, for one release.
+    pub fn deprecated_name(self) -> &'static str {
+        match self {
+            PoseSet::Paper937 => "test",
+            PoseSet::Extra2000 => "train",
+        }
+    }
+
+    /// The set called `name`, and whether that name is a deprecated alias (the caller
+    /// warns: a library does not choose how).
+    pub fn from_name(name: &str) -> Result<(PoseSet, bool), UnknownPoseSet> {
+        for set in PoseSet::ALL {
+            if name == set.name() {
+                return Ok((set, false));
+            }
+            if name == set.deprecated_name() {
+                return Ok((set, true));
+            }
+        }
+        Err(UnknownPoseSet(name.to_string()))
     }
 
     /// The set a run fitted to this one is judged on.
     pub fn held_out(self) -> PoseSet {
         match self {
-            PoseSet::Test => PoseSet::Train,
-            PoseSet::Train => PoseSet::Test,
+            PoseSet::Paper937 => PoseSet::Extra2000,
+            PoseSet::Extra2000 => PoseSet::Paper937,
         }
+    }
+
+    /// How many poses the set holds.
+    pub fn len(self) -> usize {
+        match self {
+            PoseSet::Paper937 => 937,
+            PoseSet::Extra2000 => 2000,
+        }
+    }
+
+    /// Never: both sets hold poses (for clippy's `len` without `is_empty`).
+    pub fn is_empty(self) -> bool {
+        false
+    }
+}
+
+impl std::fmt::Display for PoseSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for PoseSet {
+    type Err = UnknownPoseSet;
+
+    /// Current names only; [`PoseSet::from_name`] also takes the deprecated ones.
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        match PoseSet::from_name(name)? {
+            (set, false) => Ok(set),
+            (_, true) => Err(UnknownPoseSet(name.to_string())),
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for PoseSet {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        let (set, deprecated) = PoseSet::from_name(&name).map_err(serde::de::Error::custom)?;
+        if deprecated {
+            tracing::warn!(
+                "the pose set name `{name}` is deprecated and will be refused in the next release; write `{}`",
+                set.name()
+            );
+        }
+        Ok(set)
     }
 }
 
@@ -145,8 +226,8 @@ impl ServoTask {
 
     fn build(set: PoseSet, margin: f64) -> Self {
         let poses = match set {
-            PoseSet::Test => pose::test_set(),
-            PoseSet::Train => pose::train_set(),
+            PoseSet::Paper937 => pose::test_set(),
+            PoseSet::Extra2000 => pose::train_set(),
         };
         let y_star = sim::y_star();
         let starts: Vec<StartPose> = poses
@@ -284,8 +365,8 @@ fn fingerprint(set: PoseSet, margin: f64, starts: &[StartPose]) -> String {
 impl Task for ServoTask {
     fn name(&self) -> &str {
         match self.set {
-            PoseSet::Test => "servo/test",
-            PoseSet::Train => "servo/train",
+            PoseSet::Paper937 => "servo/paper937",
+            PoseSet::Extra2000 => "servo/extra2000",
         }
     }
 

@@ -82,8 +82,8 @@ impl RunLog {
             };
             let (fitted, heldout) = (number("error")?, number("heldout_error")?);
             let (test_error, train_error) = match self.servo.fitness_set {
-                PoseSet::Test => (fitted, heldout),
-                PoseSet::Train => (heldout, fitted),
+                PoseSet::Paper937 => (fitted, heldout),
+                PoseSet::Extra2000 => (heldout, fitted),
             };
             let fevals = value["fevals"]
                 .as_u64()
@@ -113,8 +113,8 @@ impl RunLog {
             "best_error"
         };
         match self.servo.fitness_set {
-            PoseSet::Test => (fitted, "champion_heldout_error"),
-            PoseSet::Train => ("champion_heldout_error", fitted),
+            PoseSet::Paper937 => (fitted, "champion_heldout_error"),
+            PoseSet::Extra2000 => ("champion_heldout_error", fitted),
         }
     }
 }

@@ -62,7 +62,7 @@ pub struct EvalArgs {
     /// A run's settings (e.g. its config.toml), for its task's settings.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// One of the task's own settings, over the config's: e.g. fitness_set=train
+    /// One of the task's own settings, over the config's: e.g. fitness_set=extra2000
     /// (servo3) or cart_friction=true (the pole tasks). Repeatable.
     #[arg(long = "setting", value_name = "KEY=VALUE")]
     pub settings: Vec<String>,

@@ -50,8 +50,8 @@ fn method_label(run: &RunLog) -> String {
 pub fn read_run(registry: &Registry, dir: &Path, x_axis: XAxis) -> Result<Curve> {
     let run = RunLog::read(registry, dir)?;
     let fitted = match run.servo.fitness_set {
-        PoseSet::Test => "",
-        PoseSet::Train => ", fitted on 2000 poses",
+        PoseSet::Paper937 => "",
+        PoseSet::Extra2000 => ", fitted on 2000 poses",
     };
     let trace = match x_axis {
         XAxis::Evaluations => run.trace()?,

@@ -50,19 +50,19 @@ impl Row {
     pub fn gap(&self) -> f64 {
         let (test, train) = (self.test_error / TEST_POSES, self.train_error / TRAIN_POSES);
         match self.fitted {
-            PoseSet::Test => train / test - 1.0,
-            PoseSet::Train => test / train - 1.0,
+            PoseSet::Paper937 => train / test - 1.0,
+            PoseSet::Extra2000 => test / train - 1.0,
         }
     }
 
     fn markdown(&self) -> String {
         let per_pose = |e: f64, n: f64| format!("{:.3}", e / n);
         let (fit, held) = match self.fitted {
-            PoseSet::Test => (
+            PoseSet::Paper937 => (
                 per_pose(self.test_error, TEST_POSES),
                 per_pose(self.train_error, TRAIN_POSES),
             ),
-            PoseSet::Train => (
+            PoseSet::Extra2000 => (
                 per_pose(self.train_error, TRAIN_POSES),
                 per_pose(self.test_error, TEST_POSES),
             ),
@@ -245,7 +245,7 @@ mod tests {
             generation: 9,
             budget: None,
             from_trace: false,
-            fitted: PoseSet::Test,
+            fitted: PoseSet::Paper937,
             margin: 0.0,
             test_error: 191.31,
             train_error: 563.94,
@@ -257,23 +257,23 @@ mod tests {
         // 563.94 / 2000 against 191.31 / 937: the published 38 %.
         assert!((row.gap() - 0.381).abs() < 1e-3, "{}", row.gap());
         let swapped = Row {
-            fitted: PoseSet::Train,
+            fitted: PoseSet::Extra2000,
             ..row.clone()
         };
         assert!((swapped.gap() - (1.0 / 1.381 - 1.0)).abs() < 1e-3);
         assert_eq!(
             row.markdown(),
-            "| r, generation 9 | test | 191.31 | 563.94 | 0.226 | 0.204 / 0.282 | +38 % | 11 / 80 | 4,378,212 | 505 s |"
+            "| r, generation 9 | paper937 | 191.31 | 563.94 | 0.226 | 0.204 / 0.282 | +38 % | 11 / 80 | 4,378,212 | 505 s |"
         );
         let margined = Row {
-            fitted: PoseSet::Train,
+            fitted: PoseSet::Extra2000,
             margin: 0.03,
             ..row.clone()
         };
         assert!(
             margined
                 .markdown()
-                .contains("| train, margin 0.03 mm | 191.31 | 563.94 |"),
+                .contains("| extra2000, margin 0.03 mm | 191.31 | 563.94 |"),
             "{}",
             margined.markdown()
         );
