@@ -410,7 +410,7 @@ fn fuzz_hub() -> (Arc<Hub>, CoordinatorService, Vec<ExploitJob>) {
         ..HubSettings::for_lease(Duration::from_secs(600))
     };
     let hub = Hub::new("fuzz".into(), Arc::new(task), spec, settings);
-    hub.start_generation(jobs.clone());
+    hub.start_generation(0, jobs.clone());
     let service = CoordinatorService::new(Arc::clone(&hub));
     (hub, service, jobs)
 }
@@ -529,7 +529,7 @@ async fn completions_are_verified_exactly_as_built_never_a_crash() {
             .jobs;
         let Some(job) = leased.pop() else {
             // Every job has its results: the same generation again.
-            hub.start_generation(jobs.clone());
+            hub.start_generation(0, jobs.clone());
             continue;
         };
         n += 1;

@@ -47,7 +47,7 @@ fn hub(settings: HubSettings) -> (Arc<Hub>, CoordinatorService, Exploration) {
     let hub = Hub::new("test-run".into(), task, spec, settings);
     let mut exploration =
         Exploration::new(config(), Genome::minimal(3, 2).unwrap()).expect("a valid config");
-    hub.start_generation(exploration.jobs_for_generation().unwrap());
+    hub.start_generation(0, exploration.jobs_for_generation().unwrap());
     let service = CoordinatorService::new(Arc::clone(&hub));
     (hub, service, exploration)
 }
@@ -287,7 +287,7 @@ async fn a_poison_job_is_given_up_after_its_attempts_and_the_run_goes_on() {
     }
     exploration.finish_generation().unwrap();
     let survivors: Vec<u64> = exploration.population().iter().map(|p| p.id).collect();
-    hub.start_generation(exploration.jobs_for_generation().unwrap());
+    hub.start_generation(0, exploration.jobs_for_generation().unwrap());
     // Every job of generation 1 fails every attempt (here: a result that cannot be true).
     let attempts = settings().max_attempts;
     let mut failed = 0;

@@ -185,6 +185,10 @@ async fn refusals_and_hostile_results() {
         (said["generation"].as_u64(), said["queued_jobs"].as_u64()),
         (Some(0), Some(1))
     );
+    // Generation 0 has not finished: no error yet, rather than a perfect-looking 0.
+    assert!(said["best_error"].is_null(), "{said}");
+    assert_eq!(said["generation_running"], true, "{said}");
+    assert_eq!(said["generations_finished"], 0, "{said}");
     let refused = eant_tests::master(&["status", "--master", &address]);
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("requires a token"));

@@ -54,10 +54,10 @@ pub(crate) struct WorkerInfo {
     pub(crate) last_seen: Instant,
 }
 
-/// The population figures `Status` reports.
+/// The population figures `Status` reports, of the last finished generation.
 #[derive(Clone, Debug, Default)]
 pub struct Summary {
-    /// The last finished generation (0 before any is reported).
+    /// The last finished generation.
     pub generation: u32,
     /// The error of the new population's best individual.
     pub best_error: f64,
@@ -72,7 +72,10 @@ pub(crate) struct HubState {
     pub(crate) scheduler: Scheduler,
     pub(crate) workers: BTreeMap<u64, WorkerInfo>,
     pub(crate) next_worker: u64,
-    pub(crate) summary: Summary,
+    /// The last finished generation's figures: none before one has finished here.
+    pub(crate) summary: Option<Summary>,
+    /// The generation last started, and how many had finished before it.
+    pub(crate) started: Option<(u32, u32)>,
     pub(crate) finished: bool,
 }
 
@@ -127,7 +130,8 @@ impl Hub {
                     .numbering_from(incarnation),
                 workers: BTreeMap::new(),
                 next_worker: incarnation,
-                summary: Summary::default(),
+                summary: None,
+                started: None,
                 finished: false,
             }),
             settings,
@@ -150,8 +154,12 @@ impl Hub {
     }
 
     /// Queues a generation's jobs.
-    pub fn start_generation(&self, jobs: Vec<ExploitJob>) {
-        self.lock().scheduler.start_generation(jobs);
+    /// Queues generation `generation`'s jobs; the generations before it are finished.
+    pub fn start_generation(&self, generation: u32, jobs: Vec<ExploitJob>) {
+        let mut state = self.lock();
+        state.scheduler.start_generation(jobs);
+        state.started = Some((generation, generation));
+        drop(state);
         self.jobs_ready.notify_waiters();
     }
 
@@ -189,7 +197,9 @@ impl Hub {
 
     /// Replaces the population figures `Status` reports.
     pub fn set_summary(&self, summary: Summary) {
-        self.lock().summary = summary;
+        let mut state = self.lock();
+        state.started = Some((summary.generation, summary.generation + 1));
+        state.summary = Some(summary);
     }
 
     /// Ends the run: long-polls return with `finished`, and workers leave.

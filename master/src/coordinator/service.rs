@@ -282,16 +282,21 @@ impl Coordinator for CoordinatorService {
                 last_seen_ms_ago: now.duration_since(w.last_seen).as_millis() as u64,
             })
             .collect();
-        let s = &state.summary;
+        let summary = state.summary.as_ref();
+        let (generation, generations_finished) = state.started.unwrap_or((0, 0));
+        let (generation_jobs_ended, generation_jobs) = state.scheduler.progress();
         Ok(Response::new(v1::StatusReply {
             run_id: hub.run_id.clone(),
-            generation: s.generation,
-            best_error: s.best_error,
-            population: s.population,
-            median_error: s.median_error,
+            generation,
+            generations_finished,
+            best_error: summary.map(|s| s.best_error),
+            population: summary.map_or(0, |s| s.population),
+            median_error: summary.map(|s| s.median_error),
             workers,
             queued_jobs: state.scheduler.queued() as u32,
             running_jobs: state.scheduler.running() as u32,
+            generation_jobs: generation_jobs as u32,
+            generation_jobs_ended: generation_jobs_ended as u32,
             finished: state.finished,
         }))
     }

@@ -279,7 +279,7 @@ impl JobRunner for ClusterRunner<'_> {
     ) -> Result<Outcomes, RunnerError> {
         let cluster = &mut *self.cluster;
         let hub = Arc::clone(&cluster.hub);
-        hub.start_generation(jobs);
+        hub.start_generation(generation, jobs);
         self.runtime.block_on(async {
             tokio::select! {
                 outcomes = hub.generation_outcomes(&mut *progress) => Ok(outcomes),
