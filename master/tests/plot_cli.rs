@@ -195,7 +195,7 @@ fn bad_run_directories_are_named() {
     ]);
     let err = String::from_utf8_lossy(&said.stderr);
     assert!(
-        !said.status.success() && err.contains("is not a run directory"),
+        !said.status.success() && err.contains("is not a run folder"),
         "{err}"
     );
 

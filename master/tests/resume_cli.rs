@@ -247,14 +247,14 @@ fn untrustworthy_checkpoints_and_differing_settings_are_refused_without_a_change
         "the checkpoint's task has fingerprint 0000",
     );
     std::fs::remove_file(&checkpoint).unwrap();
-    refused(
-        &run,
-        &[],
-        "holds no checkpoint: its run stopped before generation 0",
-    );
+    refused(&run, &[], "but no checkpoint: nothing to resume");
     let empty = out_dir("resume-nothing");
     std::fs::create_dir_all(&empty).unwrap();
-    refused(&empty, &[], "cannot read");
+    refused(
+        &empty,
+        &[],
+        "is not a run folder: it does not exist or is empty",
+    );
 }
 
 /// `run --continue --out DIR`, the one command a container or a service unit restarts.
@@ -319,7 +319,7 @@ fn continue_starts_a_run_resumes_it_after_a_kill_and_never_replaces_results() {
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success());
     assert!(
-        stderr.contains("holds generations but no checkpoint.json"),
+        stderr.contains("but no checkpoint: --continue cannot resume it"),
         "{stderr}"
     );
     assert_eq!(files(&out), before);

@@ -183,7 +183,10 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
     ]);
     assert!(!again.status.success());
     let err = String::from_utf8(again.stderr).unwrap();
-    assert!(err.contains("already holds a run's results"), "{err}");
+    assert!(
+        err.contains("is a run folder with 1 finished generation"),
+        "{err}"
+    );
 }
 
 /// `eval`'s error of a run's champion on one pose set.
@@ -423,4 +426,71 @@ fn a_run_that_cannot_listen_leaves_no_run_folder() {
         String::from_utf8_lossy(&started.stderr)
     );
     assert!(out.join("champion.json").exists());
+}
+
+/// A folder whose run stopped before generation 0 finished: every tool says the same of
+/// it, and a new run may start there, since nothing would be lost.
+#[test]
+fn every_tool_agrees_on_what_a_run_folder_holds() {
+    let out = out_dir("one-notion");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("config.toml"), SMALL).unwrap();
+    std::fs::write(out.join("generations.jsonl"), "").unwrap();
+    let dir = out.to_str().unwrap();
+    let words = "is a run folder with no finished generation";
+    let said = |output: std::process::Output| {
+        assert!(!output.status.success());
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    let resumed = said(master(&["run", "--in-process", "--resume", dir]));
+    assert!(
+        resumed.contains(words) && resumed.contains("--out"),
+        "{resumed}"
+    );
+    let table = said(master(&["table", dir]));
+    assert!(table.contains(words), "{table}");
+    let plot_out = out.with_extension("svg");
+    let plot = said(master(&["plot", dir, "--out", plot_out.to_str().unwrap()]));
+    assert!(plot.contains(words), "{plot}");
+
+    let config = scratch("one-notion.toml", SMALL);
+    let config = config.to_str().unwrap();
+    let args = [
+        "run",
+        "--in-process",
+        "--config",
+        config,
+        "--generations",
+        "1",
+        "--out",
+        dir,
+    ];
+    let started = master(&args);
+    assert!(
+        started.status.success(),
+        "{}",
+        String::from_utf8_lossy(&started.stderr)
+    );
+    // Now it holds a generation: a new run there needs --overwrite, and all agree again.
+    let again = said(master(&args));
+    let words = "is a run folder with 1 finished generation and a checkpoint";
+    assert!(
+        again.contains(words) && again.contains("--resume") && again.contains("--overwrite"),
+        "{again}"
+    );
+    let foreign = out_dir("one-notion-foreign");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "mine").unwrap();
+    let foreign = foreign.to_str().unwrap();
+    for output in [
+        master(&["table", foreign]),
+        master(&["run", "--in-process", "--resume", foreign]),
+        master(&["run", "--in-process", "--config", config, "--out", foreign]),
+    ] {
+        let said = said(output);
+        assert!(
+            said.contains("is not a run folder: it has no config.toml"),
+            "{said}"
+        );
+    }
 }

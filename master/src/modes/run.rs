@@ -17,6 +17,7 @@ use eant_common::task::Task;
 
 use crate::outputs::checkpoint::{self, Checkpoint};
 use crate::outputs::reporter::FileReporter;
+use crate::outputs::rundir::RunFolder;
 
 /// The exploitation strategy, as the command line names it.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -186,16 +187,17 @@ fn run_id(config: &RunConfig) -> String {
 
 /// The checkpoint a resumed run continues.
 fn load_checkpoint(dir: &Path) -> Result<Checkpoint> {
-    let path = dir.join(checkpoint::FILE_NAME);
-    if !path.exists() && dir.join("config.toml").exists() {
-        bail!(
-            "{} holds no checkpoint: its run stopped before generation 0 finished; \
-             start it again with --out {} --overwrite",
-            dir.display(),
+    let folder = RunFolder::inspect(dir)?;
+    match folder {
+        RunFolder::Resumable { .. } => {}
+        RunFolder::Unfinished => bail!(
+            "{}: nothing to resume; start it anew with --out {}",
+            folder.describe(dir),
             dir.display()
-        );
+        ),
+        _ => bail!("{}: nothing to resume", folder.describe(dir)),
     }
-    Ok(Checkpoint::load(&path)?)
+    Ok(Checkpoint::load(&dir.join(checkpoint::FILE_NAME))?)
 }
 
 /// Any `--config` or override of a resumed run must agree with the checkpoint's
@@ -234,36 +236,44 @@ enum Start<'a> {
     New { overwrite: bool },
 }
 
-/// `--continue` resumes a checkpoint; without one it starts anew, over the directory of a
+/// `--continue` resumes a checkpoint; without one it starts anew, over the folder of a
 /// run that stopped before its first generation finished (no result is lost), but never
-/// over generations it cannot continue.
+/// over generations it cannot continue. A plain run starts anew where nothing would be
+/// lost, and elsewhere only with `--overwrite`.
 fn start<'a>(args: &'a RunArgs) -> Result<Start<'a>> {
     if let Some(dir) = &args.resume {
         return Ok(Start::Resume(dir));
     }
-    if !args.continue_run {
-        return Ok(Start::New {
-            overwrite: args.overwrite,
-        });
+    let folder = RunFolder::inspect(&args.out)?;
+    if args.continue_run {
+        return match folder {
+            RunFolder::Resumable { .. } => Ok(Start::Resume(&args.out)),
+            RunFolder::Unfinished => {
+                tracing::warn!(out = %args.out.display(),
+                    "no generation had finished before the last stop: starting the run anew");
+                Ok(Start::New { overwrite: true })
+            }
+            RunFolder::Free => Ok(Start::New { overwrite: false }),
+            _ => bail!(
+                "{}: --continue cannot resume it and will not replace it; choose another \
+                 --out, or pass --overwrite without --continue",
+                folder.describe(&args.out)
+            ),
+        };
     }
-    if args.out.join(checkpoint::FILE_NAME).exists() {
-        return Ok(Start::Resume(&args.out));
+    if folder.may_start_anew() || args.overwrite {
+        return Ok(Start::New { overwrite: true });
     }
-    let log = args.out.join("generations.jsonl");
-    match std::fs::read_to_string(&log) {
-        Ok(lines) if !lines.trim().is_empty() => bail!(
-            "{} holds generations but no {}: --continue cannot resume it and will not \
-             replace it; choose another --out, or pass --overwrite without --continue",
-            args.out.display(),
-            checkpoint::FILE_NAME
-        ),
-        Ok(_) => {
-            tracing::warn!(out = %args.out.display(),
-                "no generation had finished before the last stop: starting the run anew");
-            Ok(Start::New { overwrite: true })
+    let resume = match folder {
+        RunFolder::Resumable { .. } => {
+            format!(", continue it with --resume {}", args.out.display())
         }
-        Err(_) => Ok(Start::New { overwrite: false }),
-    }
+        _ => String::new(),
+    };
+    bail!(
+        "{}: choose another --out{resume}, or pass --overwrite to replace what it holds",
+        folder.describe(&args.out)
+    )
 }
 
 /// Runs EANT as the command line says, on a task of `registry`, and writes the run's
