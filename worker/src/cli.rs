@@ -21,9 +21,15 @@ enum LogFormat {
 #[derive(Parser)]
 #[command(name = "eant-worker", version, about = "An EANT worker")]
 struct Args {
-    /// The master's URL, e.g. http://127.0.0.1:50051.
+    /// The master's URL, e.g. http://127.0.0.1:50051 (https:// with --tls-ca). A
+    /// malformed URL or a host that does not resolve is an error at once.
     #[arg(long, env = "EANT_MASTER")]
     master: String,
+    /// Seconds to keep retrying a master that refuses connections before giving up, each
+    /// attempt logged with its cause. Once registered, a worker waits for its master to
+    /// come back (a resumed run) for as long as it runs.
+    #[arg(long, env = "EANT_CONNECT_TIMEOUT", default_value_t = 300)]
+    connect_timeout: u64,
     /// Jobs held at once.
     #[arg(long, env = "EANT_SLOTS", default_value_t = 1,
           value_parser = clap::value_parser!(u32).range(1..))]
@@ -163,6 +169,7 @@ pub fn main(registry: Registry) -> ExitCode {
         token,
         tls,
         registry,
+        connect_timeout: std::time::Duration::from_secs(cli.connect_timeout),
     };
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()

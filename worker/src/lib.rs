@@ -47,6 +47,83 @@ pub struct WorkerOptions {
     pub tls: Option<ClientTls>,
     /// The tasks this worker can build.
     pub registry: Registry,
+    /// How long a master that refuses connections is retried before the worker gives
+    /// up (its first connection; once registered, a worker waits for its master to come
+    /// back for as long as it runs).
+    pub connect_timeout: Duration,
+}
+
+/// What is wrong with a master's address, found before any connection is tried.
+#[derive(Debug, thiserror::Error)]
+pub enum AddressError {
+    /// Not a URL at all, or one without `http://` or `https://`.
+    #[error(
+        "the master's address `{url}` is not a URL of the form http://HOST:PORT or https://HOST:PORT{hint}"
+    )]
+    Malformed {
+        /// The address as given.
+        url: String,
+        /// A suggestion, when the fault is plain (a missing scheme).
+        hint: String,
+    },
+    /// The host name does not resolve.
+    #[error("the master's host `{host}` (from {url}) does not resolve: {reason}")]
+    Unresolvable {
+        /// The address as given.
+        url: String,
+        /// Its host.
+        host: String,
+        /// The resolver's words.
+        reason: String,
+    },
+}
+
+/// Checks a master's URL, and resolves its host once: a typo is an error at once, never
+/// a retry loop that cannot succeed.
+pub async fn check_master_address(url: &str) -> Result<(), AddressError> {
+    check_master_address_with(url, |host, port| async move {
+        tokio::net::lookup_host((host.as_str(), port))
+            .await
+            .map(|addresses| addresses.count())
+    })
+    .await
+}
+
+/// [`check_master_address`] with the resolver given: (host, port) to how many
+/// addresses, or the resolver's error.
+async fn check_master_address_with<F, R>(url: &str, resolve: F) -> Result<(), AddressError>
+where
+    F: FnOnce(String, u16) -> R,
+    R: Future<Output = std::io::Result<usize>>,
+{
+    let malformed = |hint: &str| AddressError::Malformed {
+        url: url.to_string(),
+        hint: hint.to_string(),
+    };
+    let uri: tonic::transport::Uri = url.parse().map_err(|_| malformed(""))?;
+    let port = match uri.scheme_str() {
+        Some("http") => uri.port_u16().unwrap_or(80),
+        Some("https") => uri.port_u16().unwrap_or(443),
+        Some(other) => return Err(malformed(&format!(" (not {other}://)"))),
+        None => return Err(malformed(&format!("; did you mean http://{url}?"))),
+    };
+    let Some(host) = uri.host().filter(|h| !h.is_empty()) else {
+        return Err(malformed(" (it names no host)"));
+    };
+    let host = host
+        .trim_start_matches('[')
+        .trim_end_matches(']')
+        .to_string();
+    let unresolvable = |reason: String| AddressError::Unresolvable {
+        url: url.to_string(),
+        host: host.clone(),
+        reason,
+    };
+    match resolve(host.clone(), port).await {
+        Ok(0) => Err(unresolvable("no address".into())),
+        Ok(_) => Ok(()),
+        Err(err) => Err(unresolvable(err.to_string())),
+    }
 }
 
 /// Builds the task a master names with this build's registration of it; the fingerprint
@@ -56,15 +133,27 @@ pub fn build_task(registry: &Registry, spec: &v1::TaskSpec) -> Result<Arc<dyn Ta
         .with_context(|| format!("the master's task {:?}", spec.name))
 }
 
-async fn connect(master: &str, tls: Option<&ClientTls>) -> Result<Channel> {
+/// Connects to the master, retrying a refused or failed connection with growing waits
+/// until `give_up_after` has passed, each attempt logged with its cause.
+async fn connect(
+    master: &str,
+    tls: Option<&ClientTls>,
+    backoff: &mut Backoff,
+    give_up_after: Duration,
+) -> Result<Channel> {
     let endpoint = eant_proto::tls::endpoint(master, tls)?
         .connect_timeout(Duration::from_secs(5))
         .http2_keep_alive_interval(Duration::from_secs(20))
         .keep_alive_while_idle(true);
-    let mut delay = Duration::from_millis(100);
+    let started = tokio::time::Instant::now();
+    let mut attempt = 0u32;
     loop {
+        attempt += 1;
         match endpoint.connect().await {
-            Ok(channel) => return Ok(channel),
+            Ok(channel) => {
+                backoff.reset();
+                return Ok(channel);
+            }
             // A certificate the worker does not trust will not heal by retrying.
             Err(err) if is_tls_failure(&err) => {
                 bail!(
@@ -73,9 +162,26 @@ async fn connect(master: &str, tls: Option<&ClientTls>) -> Result<Channel> {
                 )
             }
             Err(err) => {
-                tracing::warn!(master, error = %err, retry_in_ms = delay.as_millis() as u64, "master unreachable");
+                let cause = error_chain(&err);
+                let waited = started.elapsed();
+                if waited >= give_up_after {
+                    bail!(
+                        "cannot connect to the master at {master}: {attempt} attempts in {} s \
+                         failed (--connect-timeout {} s); the last: {cause}",
+                        waited.as_secs(),
+                        give_up_after.as_secs()
+                    );
+                }
+                let delay = backoff.next().min(give_up_after - waited);
+                tracing::warn!(
+                    master,
+                    attempt,
+                    cause = %cause,
+                    retry_in_ms = delay.as_millis() as u64,
+                    give_up_in_s = (give_up_after - waited).as_secs(),
+                    "cannot connect to the master; retrying"
+                );
                 tokio::time::sleep(delay).await;
-                delay = (delay * 2).min(Duration::from_secs(10));
             }
         }
     }
@@ -150,8 +256,11 @@ struct Finished {
 /// Runs a worker until the master's run ends or `shutdown` resolves.
 pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> Result<()> {
     let mut shutdown = std::pin::pin!(shutdown);
+    check_master_address(&options.master).await?;
+    let mut connecting = Backoff::new(&options.name);
     let channel = tokio::select! {
-        channel = connect(&options.master, options.tls.as_ref()) => channel?,
+        channel = connect(&options.master, options.tls.as_ref(), &mut connecting,
+            options.connect_timeout) => channel?,
         () = &mut shutdown => return Ok(()),
     };
     let token = Bearer::new(options.token.as_deref()).map_err(anyhow::Error::msg)?;
@@ -186,7 +295,8 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
             fresh_connections += 1;
             tracing::warn!(error = %status, "registering failed; connecting again");
             let channel = tokio::select! {
-                channel = connect(&options.master, options.tls.as_ref()) => channel?,
+                channel = connect(&options.master, options.tls.as_ref(), &mut connecting,
+                    options.connect_timeout) => channel?,
                 () = &mut shutdown => return Ok(()),
             };
             rpc = client(channel, token.clone());
@@ -417,6 +527,42 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn checked(url: &str, resolved: std::io::Result<usize>) -> Result<(), AddressError> {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .unwrap();
+        runtime.block_on(check_master_address_with(url, |_, _| async { resolved }))
+    }
+
+    #[test]
+    fn a_master_address_is_checked_before_any_connection() {
+        assert!(checked("http://127.0.0.1:50051", Ok(1)).is_ok());
+        assert!(checked("https://master.example:443", Ok(2)).is_ok());
+        let said = |url: &str, resolved| checked(url, resolved).unwrap_err().to_string();
+        let no_scheme = said("127.0.0.1:50051", Ok(1));
+        assert!(
+            no_scheme.contains("did you mean http://127.0.0.1:50051?"),
+            "{no_scheme}"
+        );
+        let scheme = said("ftp://host:1", Ok(1));
+        assert!(scheme.contains("not ftp://"), "{scheme}");
+        let spaces = said("not a url", Ok(1));
+        assert!(spaces.contains("`not a url` is not a URL"), "{spaces}");
+        let unknown = said(
+            "http://no-such-host:50051",
+            Err(std::io::Error::other(
+                "failed to lookup address information",
+            )),
+        );
+        assert!(
+            unknown.contains("host `no-such-host`")
+                && unknown.contains("does not resolve")
+                && unknown.contains("failed to lookup"),
+            "{unknown}"
+        );
+        assert!(said("http://empty:1", Ok(0)).contains("no address"));
+    }
     use eant_common::config::RunConfig;
     use eant_common::pole::{PoleKind, PoleSettings, PoleTask};
     use eant_common::servo::{PoseSet, ServoTask};
@@ -469,12 +615,12 @@ mod tests {
         );
         // Settings of another format's version are refused, both versions named.
         let newer = v1::TaskSpec {
-            settings_version: 2,
+            settings_version: 3,
             ..spec("")
         };
         let version = said(newer);
         assert!(
-            version.contains("version 2") && version.contains("version 1"),
+            version.contains("version 3") && version.contains("version 2"),
             "{version}"
         );
         let dpnv = |friction: bool| {

@@ -199,6 +199,8 @@ impl Cluster {
                     token: options.token.clone(),
                     tls: None,
                     registry: options.registry.clone(),
+                    // The master is listening already; a refusal would be a bug, said soon.
+                    connect_timeout: std::time::Duration::from_secs(10),
                 };
                 tokio::spawn(eant_worker::run(options, std::future::pending()))
             })
