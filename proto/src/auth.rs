@@ -67,26 +67,84 @@ impl Interceptor for Bearer {
     }
 }
 
-/// The server side: refuses a request without the expected token.
+/// The server side: refuses a request without the expected token, and logs refusals
+/// (peer address and cause, never the token) at warning level, at most one line per
+/// [`RefusalLog::QUIET`] with the count of those it held back.
 #[derive(Clone, Debug)]
-pub struct RequireToken(Option<String>);
+pub struct RequireToken {
+    expected: Option<String>,
+    refusals: std::sync::Arc<std::sync::Mutex<RefusalLog>>,
+}
 
 impl RequireToken {
     /// `None`: every request passes (loopback-only masters).
     pub fn new(token: Option<String>) -> Self {
-        RequireToken(token.map(|t| format!("Bearer {t}")))
+        RequireToken {
+            expected: token.map(|t| format!("Bearer {t}")),
+            refusals: Default::default(),
+        }
+    }
+}
+
+/// Rate-limits the log of refused credentials: a peer retrying a wrong token in a loop
+/// must not flood the master's log.
+#[derive(Debug, Default)]
+pub struct RefusalLog {
+    last_logged: Option<std::time::Instant>,
+    held_back: u64,
+}
+
+impl RefusalLog {
+    /// At most one refusal line per this long.
+    pub const QUIET: std::time::Duration = std::time::Duration::from_secs(10);
+
+    /// A refusal at `now`: the count of refusals held back since the last line, if this
+    /// one is to be logged, or None if it is held back.
+    pub fn refused(&mut self, now: std::time::Instant) -> Option<u64> {
+        match self.last_logged {
+            Some(last) if now.duration_since(last) < Self::QUIET => {
+                self.held_back += 1;
+                None
+            }
+            _ => {
+                self.last_logged = Some(now);
+                Some(std::mem::take(&mut self.held_back))
+            }
+        }
     }
 }
 
 impl Interceptor for RequireToken {
     fn call(&mut self, request: Request<()>) -> Result<Request<()>, Status> {
-        let Some(expected) = &self.0 else {
+        let Some(expected) = &self.expected else {
             return Ok(request);
         };
-        match request.metadata().get("authorization") {
-            Some(given) if constant_time_eq(given.as_bytes(), expected.as_bytes()) => Ok(request),
-            Some(_) => Err(Status::unauthenticated("wrong token")),
-            None => Err(Status::unauthenticated(
+        let cause = match request.metadata().get("authorization") {
+            Some(given) if constant_time_eq(given.as_bytes(), expected.as_bytes()) => {
+                return Ok(request);
+            }
+            Some(_) => "wrong token",
+            None => "no token",
+        };
+        let logged = self
+            .refusals
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .refused(std::time::Instant::now());
+        if let Some(held_back) = logged {
+            let peer = request
+                .remote_addr()
+                .map_or_else(|| "unknown".to_string(), |a| a.to_string());
+            tracing::warn!(
+                peer,
+                cause,
+                held_back,
+                "refused a request: {cause} (held back: {held_back} more refusals since the last such line)"
+            );
+        }
+        match cause {
+            "wrong token" => Err(Status::unauthenticated("wrong token")),
+            _ => Err(Status::unauthenticated(
                 "this master requires a token (authorization: Bearer …)",
             )),
         }
@@ -96,6 +154,19 @@ impl Interceptor for RequireToken {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn refusals_are_logged_at_most_once_per_quiet_spell_with_the_count_held_back() {
+        let mut log = RefusalLog::default();
+        let t0 = std::time::Instant::now();
+        let at = |ms: u64| t0 + std::time::Duration::from_millis(ms);
+        assert_eq!(log.refused(at(0)), Some(0));
+        assert_eq!(log.refused(at(10)), None);
+        assert_eq!(log.refused(at(9_999)), None);
+        assert_eq!(log.refused(at(10_000)), Some(2));
+        assert_eq!(log.refused(at(10_001)), None);
+        assert_eq!(log.refused(at(30_000)), Some(1));
+    }
 
     #[test]
     fn tokens_are_checked() {

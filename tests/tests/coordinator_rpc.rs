@@ -71,6 +71,18 @@ async fn refusals_and_hostile_results() {
             .unwrap_err();
         assert_eq!(err.code(), Code::Unauthenticated, "{err}");
     }
+    // The master saw it: a warning with the peer and the cause, never the token (later
+    // refusals within the quiet spell are held back and counted; eant-proto tests that).
+    let refused = master.wait_until("a refused-credentials warning", |fields| {
+        fields["message"]
+            .as_str()
+            .is_some_and(|m| m.starts_with("refused a request"))
+    });
+    assert_eq!(refused["level"], "WARN", "{refused}");
+    assert_eq!(refused["fields"]["cause"], "no token", "{refused}");
+    let peer = refused["fields"]["peer"].as_str().unwrap_or_default();
+    assert!(peer.starts_with("127.0.0.1:"), "{refused}");
+    assert!(!refused.to_string().contains("guess"), "{refused}");
     let mut rpc = client(&address, Some(TOKEN)).await;
     // Another protocol version, another task: FailedPrecondition saying which.
     let err = rpc
