@@ -248,6 +248,7 @@ pub fn drive(
 pub struct ThreadPool<'t> {
     task: &'t dyn Task,
     threads: usize,
+    stop: Option<&'t std::sync::atomic::AtomicBool>,
 }
 
 impl<'t> ThreadPool<'t> {
@@ -256,6 +257,16 @@ impl<'t> ThreadPool<'t> {
         ThreadPool {
             task,
             threads: threads.max(1),
+            stop: None,
+        }
+    }
+
+    /// The pool, interrupted once `stop` is set: the runs in progress finish, no other
+    /// starts, and the generation ends as [`RunnerError::Interrupted`].
+    pub fn stopped_by(self, stop: &'t std::sync::atomic::AtomicBool) -> Self {
+        ThreadPool {
+            stop: Some(stop),
+            ..self
         }
     }
 }
@@ -263,11 +274,13 @@ impl<'t> ThreadPool<'t> {
 impl JobRunner for ThreadPool<'_> {
     fn run_generation(
         &mut self,
-        _generation: u32,
+        generation: u32,
         jobs: Vec<ExploitJob>,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Outcomes, RunnerError> {
         let task = self.task;
+        let never = std::sync::atomic::AtomicBool::new(false);
+        let stop = self.stop.unwrap_or(&never);
         // Every (job, run) pair, in order: the slots results are put back in.
         let work: Vec<(usize, u32)> = jobs
             .iter()
@@ -276,9 +289,10 @@ impl JobRunner for ThreadPool<'_> {
             .collect();
         let mut remaining: Vec<usize> = jobs.iter().map(|j| j.settings.runs).collect();
         let mut done = 0;
-        let results = crate::pool::run_indexed(
+        let results = crate::pool::run_indexed_until(
             work.len(),
             self.threads,
+            stop,
             |item| {
                 let (job, run) = work[item];
                 jobs[job].run_one(task, run)
@@ -291,7 +305,8 @@ impl JobRunner for ThreadPool<'_> {
                     progress(done, jobs.len());
                 }
             },
-        );
+        )
+        .ok_or(RunnerError::Interrupted { generation })?;
         let mut results = results.into_iter();
         let mut outcomes = Vec::with_capacity(jobs.len());
         for job in &jobs {

@@ -2,7 +2,7 @@
 //! on up to `threads` scoped threads, each result put back in its item's slot, so the
 //! results (and everything computed from them) are the same whatever the thread count.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 
 /// Runs `work(i)` for every `i` in `0..items` on up to `threads` threads (at least one)
@@ -12,8 +12,21 @@ pub fn run_indexed<T: Send>(
     items: usize,
     threads: usize,
     work: impl Fn(usize) -> T + Sync,
-    mut done: impl FnMut(usize, &T),
+    done: impl FnMut(usize, &T),
 ) -> Vec<T> {
+    run_indexed_until(items, threads, &AtomicBool::new(false), work, done)
+        .expect("nothing sets the stop")
+}
+
+/// [`run_indexed`], but once `stop` is set no thread starts another item: the items
+/// running finish, and the result is None unless every item had been run.
+pub fn run_indexed_until<T: Send>(
+    items: usize,
+    threads: usize,
+    stop: &AtomicBool,
+    work: impl Fn(usize) -> T + Sync,
+    mut done: impl FnMut(usize, &T),
+) -> Option<Vec<T>> {
     let mut slots: Vec<Option<T>> = (0..items).map(|_| None).collect();
     let next = AtomicUsize::new(0);
     std::thread::scope(|scope| {
@@ -21,7 +34,7 @@ pub fn run_indexed<T: Send>(
         for _ in 0..threads.clamp(1, items.max(1)) {
             let (sender, next, work) = (sender.clone(), &next, &work);
             scope.spawn(move || {
-                loop {
+                while !stop.load(Ordering::Relaxed) {
                     let item = next.fetch_add(1, Ordering::Relaxed);
                     if item >= items || sender.send((item, work(item))).is_err() {
                         break;
@@ -35,10 +48,7 @@ pub fn run_indexed<T: Send>(
             slots[item] = Some(result);
         }
     });
-    slots
-        .into_iter()
-        .map(|slot| slot.expect("every item was run"))
-        .collect()
+    slots.into_iter().collect()
 }
 
 #[cfg(test)]
@@ -55,5 +65,27 @@ mod tests {
             assert_eq!(seen, (0..10).collect::<Vec<_>>(), "each item reported once");
         }
         assert!(run_indexed(0, 2, |i| i, |_, _| {}).is_empty());
+    }
+
+    #[test]
+    fn a_stop_lets_the_running_items_finish_and_starts_no_more() {
+        let stop = AtomicBool::new(false);
+        let mut finished = 0;
+        let stopped = run_indexed_until(
+            100,
+            2,
+            &stop,
+            |i| {
+                if i == 3 {
+                    stop.store(true, Ordering::Relaxed);
+                }
+                i
+            },
+            |_, _| finished += 1,
+        );
+        assert!(stopped.is_none());
+        assert!((4..=5).contains(&finished), "{finished} items ran");
+        let unstopped = run_indexed_until(5, 2, &AtomicBool::new(false), |i| i, |_, _| {});
+        assert_eq!(unstopped, Some(vec![0, 1, 2, 3, 4]));
     }
 }

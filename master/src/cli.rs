@@ -209,7 +209,8 @@ pub fn main(registry: Registry) -> ExitCode {
         return ExitCode::FAILURE;
     }
     match run(cli, registry) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(run::RunEnd::Finished) => ExitCode::SUCCESS,
+        Ok(run::RunEnd::Stopped(signal)) => ExitCode::from(signal.exit_status()),
         Err(err) => {
             eprintln!("{program}: {err:#}");
             ExitCode::FAILURE
@@ -217,9 +218,9 @@ pub fn main(registry: Registry) -> ExitCode {
     }
 }
 
-fn run(cli: Cli, registry: Registry) -> Result<()> {
+fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {
     match cli.command {
-        Command::Run(args) => run::run(&registry, &args)?,
+        Command::Run(args) => return run::run(&registry, &args),
         Command::Status {
             master,
             token,
@@ -272,5 +273,5 @@ fn run(cli: Cli, registry: Registry) -> Result<()> {
             );
         }
     }
-    Ok(())
+    Ok(run::RunEnd::Finished)
 }

@@ -328,3 +328,71 @@ fn continue_starts_a_run_resumes_it_after_a_kill_and_never_replaces_results() {
     assert!(!both.status.success());
     assert!(String::from_utf8_lossy(&both.stderr).contains("cannot be used with"));
 }
+
+/// Ctrl-C ends a run after its runs in progress, with its figure so far, exit status 130
+/// and the command that continues it; a finished run continues to more generations, bit
+/// for bit as if they had been asked for from the start.
+#[test]
+fn a_stopped_run_says_how_to_resume_and_a_finished_one_continues_further() {
+    let config = scratch("resume-stop.toml", RUN);
+    let reference = run_to_end("stop-reference", &config, &["--in-process"]);
+
+    let out = out_dir("stop-sigint");
+    let run = Master::start(&config, &out, &["--in-process"]);
+    run.wait_for_checkpoint(1);
+    run.interrupt();
+    let stopped = run.wait_for("run stopped", None);
+    let next = stopped["fields"]["next"].as_str().unwrap_or_default();
+    assert!(
+        next.contains(&format!("run --resume {}", out.display())),
+        "{stopped}"
+    );
+    assert_eq!(run.exit_status().code(), Some(130));
+    assert!(out.join("fitness.svg").exists(), "the figure so far");
+    let resumed = resume(&out, &["--in-process"]);
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert_eq!(
+        generations_without_time(&out),
+        generations_without_time(&reference)
+    );
+    assert_eq!(
+        files(&out)["champion.json"],
+        files(&reference)["champion.json"]
+    );
+
+    let short = run_to_end(
+        "stop-short",
+        &config,
+        &["--in-process", "--generations", "2"],
+    );
+    let fewer = resume(&short, &["--in-process", "--generations", "2"]);
+    assert!(
+        fewer.status.success(),
+        "the same count: a finished run, left as it is"
+    );
+    let refused = resume(&short, &["--in-process", "--generations", "1"]);
+    let said = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && said.contains("has finished 2 generations already"),
+        "{said}"
+    );
+    let longer = resume(&short, &["--in-process", "--generations", "4"]);
+    assert!(
+        longer.status.success(),
+        "{}",
+        String::from_utf8_lossy(&longer.stderr)
+    );
+    assert_eq!(
+        generations_without_time(&short),
+        generations_without_time(&reference)
+    );
+    assert_eq!(
+        files(&short)["champion.json"],
+        files(&reference)["champion.json"]
+    );
+    assert_eq!(checkpoint_state(&short), checkpoint_state(&reference));
+}

@@ -118,8 +118,16 @@ fn a_terminated_master_ends_the_run_cleanly() {
         "stop requested: ending the run after the last finished generation",
         None,
     );
+    let stopped = master.wait_for("run stopped", None);
+    assert!(
+        stopped["fields"]["next"]
+            .as_str()
+            .is_some_and(|n| n.contains("no generation had finished")),
+        "{stopped}"
+    );
     let status = master.exit_status();
-    assert!(!status.success(), "an interrupted run is not a success");
+    // 128 + 15: a requested stop, neither a finished run (0) nor an error (1).
+    assert_eq!(status.code(), Some(143), "{status}");
     assert!(
         worker.wait().unwrap().success(),
         "the worker leaves cleanly"

@@ -27,6 +27,7 @@ use tonic_health::ServingStatus;
 
 use crate::coordinator::CoordinatorService;
 use crate::coordinator::hub::{Hub, HubSettings, Summary};
+use crate::modes::stop::StopRequest;
 
 /// How a cluster run is served: its address, workers, settings and security.
 pub struct ClusterOptions {
@@ -45,6 +46,9 @@ pub struct ClusterOptions {
     pub tls: Option<ServerTls>,
     /// The tasks embedded workers can build.
     pub registry: Registry,
+    /// Ctrl-C or SIGTERM, once asked for: the run then ends after its last finished
+    /// generation.
+    pub stop: StopRequest,
 }
 
 type ServerTask = JoinHandle<Result<(), tonic::transport::Error>>;
@@ -79,22 +83,6 @@ fn local_address(address: SocketAddr) -> SocketAddr {
     }
 }
 
-/// SIGTERM or Ctrl-C.
-async fn stop_signal() {
-    #[cfg(unix)]
-    {
-        use tokio::signal::unix::{SignalKind, signal};
-        if let Ok(mut term) = signal(SignalKind::terminate()) {
-            tokio::select! {
-                _ = term.recv() => {}
-                _ = tokio::signal::ctrl_c() => {}
-            }
-            return;
-        }
-    }
-    let _ = tokio::signal::ctrl_c().await;
-}
-
 /// A master's servers, lease reaper and embedded workers, from `start` to `shutdown`.
 pub struct Cluster {
     hub: Arc<Hub>,
@@ -104,9 +92,6 @@ pub struct Cluster {
     servers: Vec<ServerTask>,
     reaper: JoinHandle<()>,
     workers: Vec<JoinHandle<Result<()>>>,
-    /// SIGTERM or Ctrl-C, once asked for: the run then ends after its last finished
-    /// generation.
-    interrupted: std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>>,
 }
 
 impl Cluster {
@@ -213,7 +198,6 @@ impl Cluster {
             servers,
             reaper,
             workers,
-            interrupted: Box::pin(stop_signal()),
         })
     }
 
@@ -285,8 +269,8 @@ impl JobRunner for ClusterRunner<'_> {
         self.runtime.block_on(async {
             tokio::select! {
                 outcomes = hub.generation_outcomes(&mut *progress) => Ok(outcomes),
-                () = &mut cluster.interrupted => {
-                    tracing::warn!(run_id = hub.run_id(), generation,
+                signal = cluster.options.stop.asked() => {
+                    tracing::warn!(run_id = hub.run_id(), generation, signal = signal.name(),
                         "stop requested: ending the run after the last finished generation");
                     Err(RunnerError::Interrupted { generation })
                 }

@@ -10,11 +10,12 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use eant_common::config::{RunConfig, Strategy};
-use eant_common::driver::{DriverError, RunSummary, RunnerError, continue_in_process, drive};
+use eant_common::driver::{DriverError, RunSummary, RunnerError, ThreadPool, drive};
 use eant_common::explore::Exploration;
 use eant_common::registry::{Prepared, Registry, Source};
 use eant_common::task::Task;
 
+use crate::modes::stop::{StopRequest, StopSignal};
 use crate::outputs::checkpoint::{self, Checkpoint};
 use crate::outputs::reporter::FileReporter;
 use crate::outputs::rundir::RunFolder;
@@ -204,7 +205,23 @@ fn load_checkpoint(dir: &Path) -> Result<Checkpoint> {
 /// settings, key for key, and its task must be the checkpoint's, or the resume is
 /// refused.
 fn check_resume(saved: &Checkpoint, prepared: &Prepared, dir: &Path) -> Result<()> {
-    let differences = saved.config.differences(&prepared.config);
+    // More generations than the checkpoint's run asked for continue it bit-identically
+    // (the count only says when to stop); fewer than it has finished cannot.
+    let finished = saved.snapshot.generation;
+    let asked = prepared.config.generations;
+    if asked != saved.config.generations && asked <= finished {
+        bail!(
+            "refusing to resume {}: it has finished {finished} generations already; ask for \
+             more with --generations N (N > {finished})",
+            dir.display()
+        );
+    }
+    let differences: Vec<_> = saved
+        .config
+        .differences(&prepared.config)
+        .into_iter()
+        .filter(|(key, _, _)| key != "generations")
+        .collect();
     if !differences.is_empty() {
         let keys: Vec<String> = differences
             .iter()
@@ -276,9 +293,19 @@ fn start<'a>(args: &'a RunArgs) -> Result<Start<'a>> {
     )
 }
 
+/// How a run that did not fail ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunEnd {
+    /// It ran to its configured stop.
+    Finished,
+    /// A stop was asked for; it ended after its last finished generation.
+    Stopped(StopSignal),
+}
+
 /// Runs EANT as the command line says, on a task of `registry`, and writes the run's
 /// outputs.
-pub fn run(registry: &Registry, args: &RunArgs) -> Result<()> {
+pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
+    let stop = StopRequest::listen().context("listening for Ctrl-C and SIGTERM")?;
     let start = start(args)?;
     let (saved, out) = match start {
         Start::Resume(dir) => (Some(load_checkpoint(dir)?), dir),
@@ -327,6 +354,7 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<()> {
             token: listen.token,
             tls: listen.tls,
             registry: registry.clone(),
+            stop: stop.clone(),
         };
         let spec = eant_proto::convert::task_spec(&wire);
         Some(Listening::start(Arc::clone(&task), spec, options)?)
@@ -350,11 +378,62 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<()> {
         fingerprint = %task.fingerprint(),
         "run started"
     );
-    let summary = match cluster {
-        None => continue_in_process(task.as_ref(), exploration, threads, &mut reporter)?,
+    let driven = match cluster {
+        None => {
+            let mut pool = ThreadPool::new(task.as_ref(), threads).stopped_by(stop.flag());
+            drive(task.as_ref(), exploration, &mut pool, &mut reporter)
+        }
         Some(cluster) => cluster.drive(task.as_ref(), exploration, &mut reporter)?,
     };
-    finish(registry, &config, out, &run_id, &summary, &reporter)
+    match driven {
+        Ok(summary) => {
+            finish(registry, &config, out, &run_id, &summary, &reporter)?;
+            Ok(RunEnd::Finished)
+        }
+        Err(DriverError::Runner(RunnerError::Interrupted { generation })) => {
+            let signal = stop.signal().unwrap_or(StopSignal::Interrupt);
+            stopped(registry, out, &run_id, generation, signal, &reporter);
+            Ok(RunEnd::Stopped(signal))
+        }
+        Err(err) => Err(err.into()),
+    }
+}
+
+/// A stopped run's end: its figure so far, and how to continue it.
+fn stopped(
+    registry: &Registry,
+    out: &Path,
+    run_id: &str,
+    running: u32,
+    signal: StopSignal,
+    reporter: &FileReporter,
+) {
+    reporter.clear_progress();
+    let program = eant_worker::cli::program_name("eant-master");
+    let next = match RunFolder::inspect(out) {
+        Ok(RunFolder::Resumable { generations }) => {
+            let _ = draw_figure(registry, out, run_id, reporter);
+            format!(
+                "{generations} generations are finished and checkpointed; continue the run with: \
+                 {program} run --resume {}",
+                out.display()
+            )
+        }
+        _ => "no generation had finished: nothing to resume; start it again with the same \
+              command"
+            .to_string(),
+    };
+    tracing::warn!(
+        run_id,
+        signal = signal.name(),
+        generation = running,
+        next,
+        "run stopped"
+    );
+    println!(
+        "stopped by {} in generation {running}: {next}",
+        signal.name()
+    );
 }
 
 /// How the master listens: its token and TLS, from the command line.
@@ -415,7 +494,7 @@ impl Listening {
         task: &dyn Task,
         exploration: Exploration,
         reporter: &mut FileReporter,
-    ) -> Result<RunSummary> {
+    ) -> Result<Result<RunSummary, DriverError>> {
         let handle = self.runtime.handle().clone();
         let summary = drive(
             task,
@@ -428,7 +507,30 @@ impl Listening {
             Err(DriverError::Runner(RunnerError::Interrupted { .. }))
         );
         self.runtime.block_on(self.cluster.shutdown(interrupted))?;
-        Ok(summary?)
+        Ok(summary)
+    }
+}
+
+/// The run's own Figure 3, where its task draws one: the file's name once drawn. A
+/// failure to draw it loses no result, so it only warns.
+fn draw_figure(
+    registry: &Registry,
+    out: &Path,
+    run_id: &str,
+    reporter: &FileReporter,
+) -> Option<String> {
+    let reference_lines = reporter.task_report().figure_lines()?;
+    let figure = out.join("fitness.svg");
+    let generations = crate::tools::plot::XAxis::Generations;
+    let drawn = crate::tools::plot::read_run(registry, out, generations).and_then(|curve| {
+        crate::tools::plot::render(&[curve], &reference_lines, &figure, false, generations)
+    });
+    match drawn {
+        Ok(()) => Some("fitness.svg".into()),
+        Err(err) => {
+            tracing::warn!(run_id, error = %format!("{err:#}"), "fitness.svg not drawn");
+            None
+        }
     }
 }
 
@@ -465,20 +567,7 @@ fn finish(
     if let Some(record) = &end.record {
         tracing::info!(run_id, outcome = %record, "run outcome");
     }
-    // The run's own Figure 3; a failure to draw it loses no result, so it only warns.
-    if let Some(reference_lines) = &reporter.task_report().figure_lines() {
-        let figure = out.join("fitness.svg");
-        let generations = crate::tools::plot::XAxis::Generations;
-        let drawn = crate::tools::plot::read_run(registry, out, generations).and_then(|curve| {
-            crate::tools::plot::render(&[curve], reference_lines, &figure, false, generations)
-        });
-        match drawn {
-            Ok(()) => files.push("fitness.svg".into()),
-            Err(err) => {
-                tracing::warn!(run_id, error = %format!("{err:#}"), "fitness.svg not drawn")
-            }
-        }
-    }
+    files.extend(draw_figure(registry, out, run_id, reporter));
     for line in &end.lines {
         println!("{line}");
     }
