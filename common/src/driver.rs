@@ -24,8 +24,8 @@ pub struct ReportError(pub String);
 pub trait Reporter {
     /// Once, before generation 0, with the effective configuration.
     fn start(&mut self, config: &RunConfig) -> Result<(), ReportError>;
-    /// When one of the generation's jobs has all its results.
-    fn job_done(&mut self, _generation: u32, _done: usize, _total: usize) {}
+    /// Whenever more of generation `generation`'s work has ended.
+    fn progress(&mut self, _generation: u32, _progress: &Progress) {}
     /// After each generation: its report, seconds since the run started, and the best
     /// individual so far.
     fn generation(
@@ -49,8 +49,22 @@ pub struct MemoryReporter {
     pub generations: Vec<GenerationReport>,
     /// The best individual so far after each generation, in order.
     pub champions: Vec<Individual>,
-    /// Jobs finished, counted over every generation.
-    pub jobs_done: usize,
+    /// Every progress report, over every generation, in order.
+    pub progress: Vec<Progress>,
+}
+
+/// How far a generation's work has come, as a runner counts it: in jobs (a cluster) or
+/// in optimisation runs (the in-process pool, whose runs end one by one).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Progress {
+    /// Units ended (done, or given up).
+    pub ended: usize,
+    /// Units in the generation.
+    pub total: usize,
+    /// What a unit is: "jobs" or "runs".
+    pub unit: &'static str,
+    /// Evaluations spent by the ended units.
+    pub fevals: u64,
 }
 
 impl Reporter for MemoryReporter {
@@ -59,8 +73,8 @@ impl Reporter for MemoryReporter {
         Ok(())
     }
 
-    fn job_done(&mut self, _generation: u32, _done: usize, _total: usize) {
-        self.jobs_done += 1;
+    fn progress(&mut self, _generation: u32, progress: &Progress) {
+        self.progress.push(*progress);
     }
 
     fn generation(
@@ -117,12 +131,13 @@ pub type Outcomes = Vec<(u64, Option<Vec<RunResult>>)>;
 pub trait JobRunner {
     /// Runs `jobs` (of `generation`) and returns, for each individual, its runs' results,
     /// or none when its job was given up (the individual then gets the worst fitness).
-    /// `progress` hears (jobs ended, jobs) whenever that count grows.
+    /// `progress` hears how far the generation has come: once at its start, then
+    /// whenever that grows.
     fn run_generation(
         &mut self,
         generation: u32,
         jobs: Vec<ExploitJob>,
-        progress: &mut dyn FnMut(usize, usize),
+        progress: &mut dyn FnMut(Progress),
     ) -> Result<Outcomes, RunnerError>;
 
     /// Told each generation's report once it is selected (the cluster's status reply).
@@ -223,8 +238,8 @@ pub fn drive(
     while !exploration.is_finished() {
         let generation = exploration.generation();
         let jobs = exploration.jobs_for_generation()?;
-        let outcomes = runner.run_generation(generation, jobs, &mut |done, total| {
-            reporter.job_done(generation, done, total)
+        let outcomes = runner.run_generation(generation, jobs, &mut |progress| {
+            reporter.progress(generation, &progress)
         })?;
         for (individual, results) in outcomes {
             match results {
@@ -276,7 +291,7 @@ impl JobRunner for ThreadPool<'_> {
         &mut self,
         generation: u32,
         jobs: Vec<ExploitJob>,
-        progress: &mut dyn FnMut(usize, usize),
+        progress: &mut dyn FnMut(Progress),
     ) -> Result<Outcomes, RunnerError> {
         let task = self.task;
         let never = std::sync::atomic::AtomicBool::new(false);
@@ -287,8 +302,13 @@ impl JobRunner for ThreadPool<'_> {
             .enumerate()
             .flat_map(|(j, job)| (0..job.settings.runs as u32).map(move |run| (j, run)))
             .collect();
-        let mut remaining: Vec<usize> = jobs.iter().map(|j| j.settings.runs).collect();
-        let mut done = 0;
+        let (mut ended, mut fevals) = (0, 0);
+        progress(Progress {
+            ended,
+            total: work.len(),
+            unit: "runs",
+            fevals,
+        });
         let results = crate::pool::run_indexed_until(
             work.len(),
             self.threads,
@@ -297,13 +317,15 @@ impl JobRunner for ThreadPool<'_> {
                 let (job, run) = work[item];
                 jobs[job].run_one(task, run)
             },
-            |item, _| {
-                let job = work[item].0;
-                remaining[job] -= 1;
-                if remaining[job] == 0 {
-                    done += 1;
-                    progress(done, jobs.len());
-                }
+            |_, result| {
+                ended += 1;
+                fevals += result.as_ref().map_or(0, |r| r.fevals);
+                progress(Progress {
+                    ended,
+                    total: work.len(),
+                    unit: "runs",
+                    fevals,
+                });
             },
         )
         .ok_or(RunnerError::Interrupted { generation })?;

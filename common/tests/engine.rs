@@ -42,9 +42,26 @@ fn same_seed_same_run_whatever_the_threads_and_different_seeds_differ() {
         assert_eq!(one.generations.len(), 4);
         let other = run(&task, &small(6, strategy), 4);
         assert_ne!(one.champions, other.champions);
-        // Every finished job was reported, once.
-        let jobs: usize = one.generations.iter().map(|g| g.jobs).sum();
-        assert_eq!(one.jobs_done, jobs);
+        // Each generation's start and every optimisation run's end were reported, once,
+        // with the evaluations so far: 0, 1, 2, … up to its runs, fevals growing.
+        let mut reports = one.progress.iter().peekable();
+        for generation in &one.generations {
+            let runs = generation.jobs * RunConfig::default().runs_per_individual;
+            let start = reports.next().expect("a report at the start");
+            assert_eq!((start.ended, start.total, start.fevals), (0, runs, 0));
+            let mut fevals = 0;
+            for ended in 1..=runs {
+                let report = reports.next().expect("a report per run");
+                assert_eq!(
+                    (report.ended, report.total, report.unit),
+                    (ended, runs, "runs")
+                );
+                assert!(report.fevals > fevals, "{report:?}");
+                fevals = report.fevals;
+            }
+            assert_eq!(fevals, generation.generation_fevals, "{generation:?}");
+        }
+        assert!(reports.peek().is_none());
     }
 }
 

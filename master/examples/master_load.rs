@@ -219,7 +219,7 @@ fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> ser
         let mut total = 0;
         for generation in 0..GENERATIONS {
             hub.start_generation(generation, jobs(generation, jobs_per_generation, &settings));
-            let outcomes = hub.generation_outcomes(|_, _| {}).await;
+            let outcomes = hub.generation_outcomes(|_| {}).await;
             assert!(outcomes.iter().all(|(_, results)| results.is_some()));
             total += outcomes.len();
         }

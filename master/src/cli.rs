@@ -71,7 +71,9 @@ impl SetArg {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run EANT on the servo task or a pole benchmark (in process, on this machine's cores).
+    /// Run EANT on a task: by default on an embedded cluster (this master and one worker
+    /// per core, over gRPC on loopback, which other workers may join), or with
+    /// --in-process on this process's threads alone.
     Run(run::RunArgs),
     /// Ask a running master for its state: generation, population, workers, queue.
     Status {
@@ -161,11 +163,13 @@ enum GenomeCommand {
 fn init_logging(format: LogFormat) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    crate::outputs::progress::allow_bar(terminal && matches!(format, LogFormat::Text));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+        .with_writer(crate::outputs::progress::LogWriter)
         // Colour codes only for a terminal, not for a log file or a collector.
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
+        .with_ansi(terminal);
     match format {
         LogFormat::Text => builder.init(),
         LogFormat::Json => builder.json().init(),

@@ -494,3 +494,48 @@ fn every_tool_agrees_on_what_a_run_folder_holds() {
         );
     }
 }
+
+/// Without a terminal, progress comes as `progress` events with the numbers a bar would
+/// show: ended of total (runs in process, jobs on the cluster), evaluations, their rate
+/// and the time left; no bar's drawing reaches the log.
+#[test]
+fn progress_is_a_log_event_when_no_terminal_is_there() {
+    let config = scratch("progress.toml", SMALL);
+    for (mode, unit) in [("--in-process", "runs"), ("--listen", "jobs")] {
+        let out = out_dir(&format!("progress-{unit}"));
+        let mut args = vec![
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--generations",
+            "1",
+        ];
+        args.extend(["--out", out.to_str().unwrap(), "--log-format", "json"]);
+        args.extend(["--progress-every", "0", mode]);
+        if mode == "--listen" {
+            args.push("127.0.0.1:0");
+        }
+        let said = master(&args);
+        let stderr = String::from_utf8_lossy(&said.stderr).into_owned();
+        assert!(said.status.success(), "{stderr}");
+        assert!(
+            !stderr.contains('\r'),
+            "a bar was drawn into the log: {stderr}"
+        );
+        let events: Vec<serde_json::Value> = stderr
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .filter(|e| e["fields"]["message"] == "progress")
+            .map(|e| e["fields"].clone())
+            .collect();
+        assert!(!events.is_empty(), "{stderr}");
+        let last = events.last().unwrap();
+        assert_eq!(last["unit"], unit, "{last}");
+        assert_eq!(last["ended"], last["total"], "{last}");
+        assert!(last["fevals"].as_u64() > Some(0), "{last}");
+        assert!(last["evals_per_second"].as_f64() > Some(0.0), "{last}");
+        assert_eq!(last["eta_seconds"].as_f64(), Some(0.0), "{last}");
+        let ended: Vec<u64> = events.iter().filter_map(|e| e["ended"].as_u64()).collect();
+        assert!(ended.windows(2).all(|w| w[0] < w[1]), "{ended:?}");
+    }
+}

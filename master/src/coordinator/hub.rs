@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
+use eant_common::driver::Progress;
 use eant_common::exploit::{ExploitJob, RunResult, Solved};
 use eant_common::task::{Evaluator, SuccessRule, Task};
 use eant_proto::convert::result_from_wire;
@@ -167,29 +168,39 @@ impl Hub {
     /// (jobs ended, jobs) whenever that count grows; returns the outcomes by individual id.
     pub async fn generation_outcomes(
         &self,
-        mut on_progress: impl FnMut(usize, usize),
+        mut on_progress: impl FnMut(Progress),
     ) -> Vec<(u64, Option<Vec<RunResult>>)> {
-        let mut reported = 0;
+        // None: not even the start reported yet.
+        let mut reported = None;
+        let progress = |state: &HubState| {
+            let (ended, total) = state.scheduler.progress();
+            Progress {
+                ended,
+                total,
+                unit: "jobs",
+                fevals: state.scheduler.fevals_done(),
+            }
+        };
         loop {
             let notified = self.progress.notified();
             let mut notified = std::pin::pin!(notified);
             notified.as_mut().enable();
-            let (ended, total) = {
+            let now = {
                 let mut state = self.lock();
                 if state.scheduler.generation_done() {
-                    let (ended, total) = state.scheduler.progress();
+                    let now = progress(&state);
                     let outcomes = state.scheduler.take_outcomes();
                     drop(state);
-                    if ended > reported {
-                        on_progress(ended, total);
+                    if Some(now.ended) > reported {
+                        on_progress(now);
                     }
                     return outcomes;
                 }
-                state.scheduler.progress()
+                progress(&state)
             };
-            if ended > reported {
-                reported = ended;
-                on_progress(ended, total);
+            if Some(now.ended) > reported {
+                reported = Some(now.ended);
+                on_progress(now);
             }
             notified.await;
         }

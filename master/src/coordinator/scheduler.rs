@@ -66,6 +66,8 @@ pub struct Scheduler {
     leases: BTreeMap<u64, BTreeSet<u64>>,
     /// Jobs done or failed, so that progress is not a scan either.
     ended: usize,
+    /// Evaluations of the generation's jobs done so far.
+    fevals_done: u64,
 }
 
 /// Forgets `worker`'s lease on `id`, if the state says it has one.
@@ -92,6 +94,7 @@ impl Scheduler {
             jobs: BTreeMap::new(),
             leases: BTreeMap::new(),
             ended: 0,
+            fevals_done: 0,
         }
     }
 
@@ -111,6 +114,7 @@ impl Scheduler {
         self.jobs.clear();
         self.leases.clear();
         self.ended = 0;
+        self.fevals_done = 0;
         let mut jobs = jobs;
         jobs.sort_by_key(|job| std::cmp::Reverse(job.genome.weight_count()));
         for job in jobs {
@@ -250,6 +254,7 @@ impl Scheduler {
             && !matches!(entry.state, State::Done(_) | State::Failed)
         {
             end_lease(&mut self.leases, &entry.state, job_id);
+            self.fevals_done += results.iter().map(|r| r.fevals).sum::<u64>();
             entry.state = State::Done(results);
             self.ended += 1;
         }
@@ -281,6 +286,11 @@ impl Scheduler {
         (self.ended, self.jobs.len())
     }
 
+    /// Evaluations of the generation's jobs done so far.
+    pub fn fevals_done(&self) -> u64 {
+        self.fevals_done
+    }
+
     /// Every job has its results or has exhausted its attempts.
     pub fn generation_done(&self) -> bool {
         self.ended == self.jobs.len()
@@ -292,6 +302,7 @@ impl Scheduler {
         self.queue.clear();
         self.leases.clear();
         self.ended = 0;
+        self.fevals_done = 0;
         jobs.into_values()
             .map(|e| {
                 let results = match e.state {

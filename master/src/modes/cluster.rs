@@ -8,7 +8,7 @@ use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use eant_common::driver::{JobRunner, Outcomes, RunnerError};
+use eant_common::driver::{JobRunner, Outcomes, Progress, RunnerError};
 use eant_common::exploit::ExploitJob;
 use eant_common::explore::GenerationReport;
 use eant_common::registry::Registry;
@@ -261,7 +261,7 @@ impl JobRunner for ClusterRunner<'_> {
         &mut self,
         generation: u32,
         jobs: Vec<ExploitJob>,
-        progress: &mut dyn FnMut(usize, usize),
+        progress: &mut dyn FnMut(Progress),
     ) -> Result<Outcomes, RunnerError> {
         let cluster = &mut *self.cluster;
         let hub = Arc::clone(&cluster.hub);

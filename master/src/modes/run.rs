@@ -83,9 +83,15 @@ pub struct RunArgs {
     /// The address the master listens on: IP:PORT or HOST:PORT (e.g. localhost:50051).
     #[arg(long, default_value = "127.0.0.1:50051", value_parser = listen_address)]
     pub listen: std::net::SocketAddr,
-    /// Run the engine in this process, without the cluster.
+    /// Run the engine on this process's threads, without the cluster (no gRPC, no
+    /// workers); the champion is the same.
     #[arg(long)]
     pub in_process: bool,
+    /// Seconds between `progress` log events (jobs or runs ended of the generation,
+    /// evaluations per second, ETA), written when standard error is not a terminal or
+    /// logs are JSON; on a terminal a progress bar shows the same. 0: at every change.
+    #[arg(long, default_value_t = 10.0, value_parser = non_negative_seconds)]
+    pub progress_every: f64,
     /// How long a worker's lease on a job lasts without renewal, in milliseconds;
     /// workers heartbeat six times per lease.
     #[arg(long, default_value_t = 30_000)]
@@ -109,6 +115,13 @@ pub struct RunArgs {
     /// The private key (PEM) of --tls-cert.
     #[arg(long, requires = "tls_cert")]
     pub tls_key: Option<PathBuf>,
+}
+
+fn non_negative_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(seconds) if seconds.is_finite() && seconds >= 0.0 => Ok(seconds),
+        _ => Err(format!("{text:?} is not a number of seconds (0 or more)")),
+    }
 }
 
 /// `--listen`: an IP address and port, or a host name (resolved now) and port; the error
@@ -366,6 +379,7 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
             FileReporter::create(out, overwrite, run_id.clone(), task.fingerprint(), report)?
         }
     };
+    reporter.report_progress_every(std::time::Duration::from_secs_f64(args.progress_every));
     tracing::info!(
         run_id,
         out = %out.display(),

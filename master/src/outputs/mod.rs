@@ -1,6 +1,8 @@
 //! A run's files: what the reporter writes (`reporter`), the checkpoint a resumed run
-//! continues from (`checkpoint`), and a run directory as the tools read it (`rundir`).
+//! continues from (`checkpoint`), and a run directory as the tools read it (`rundir`);
+//! and the progress of a generation as it runs (`progress`).
 
 pub mod checkpoint;
+pub mod progress;
 pub mod reporter;
 pub mod rundir;

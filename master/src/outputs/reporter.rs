@@ -3,23 +3,25 @@
 //! champion (servo: its error on both pose sets; pole: steps, fitness and success test),
 //! `champion.json`, and the `checkpoint.json` a resumed run continues from.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use eant_common::config::RunConfig;
-use eant_common::driver::{ReportError, Reporter};
+use eant_common::driver::{Progress, ReportError, Reporter};
 use eant_common::explore::{GenerationReport, Snapshot};
 use eant_common::registry::TaskReport;
 use eant_common::select::Individual;
 
 use crate::outputs::checkpoint::{self, Checkpoint};
+use crate::outputs::progress::ProgressDisplay;
 
 /// Writes a run's outputs to a directory, and its progress to the terminal and the log.
 pub struct FileReporter {
     dir: PathBuf,
     generations: std::fs::File,
-    progress: bool,
+    progress: ProgressDisplay,
     run_id: String,
     task_fingerprint: String,
     report: Box<dyn TaskReport>,
@@ -119,7 +121,7 @@ impl FileReporter {
         FileReporter {
             dir: dir.to_path_buf(),
             generations,
-            progress: std::io::stderr().is_terminal(),
+            progress: ProgressDisplay::new(run_id.clone(), Duration::from_secs(10)),
             run_id,
             task_fingerprint,
             report,
@@ -178,9 +180,12 @@ impl FileReporter {
     }
 
     pub(crate) fn clear_progress(&self) {
-        if self.progress {
-            eprint!("\r\x1b[2K");
-        }
+        self.progress.clear();
+    }
+
+    /// Without a bar, a progress event at most this often.
+    pub fn report_progress_every(&mut self, every: Duration) {
+        self.progress = ProgressDisplay::new(self.run_id.clone(), every);
     }
 }
 
@@ -224,21 +229,14 @@ fn report_error(what: &Path, err: impl std::fmt::Display) -> ReportError {
 
 impl Reporter for FileReporter {
     fn start(&mut self, config: &RunConfig) -> Result<(), ReportError> {
+        self.progress.generation_begins();
         self.config = Some(config.clone());
         let path = self.dir.join("config.toml");
         write_atomically(&path, &config.to_toml()).map_err(|e| report_error(&path, e))
     }
 
-    fn job_done(&mut self, generation: u32, done: usize, total: usize) {
-        if self.progress {
-            const WIDTH: usize = 30;
-            let filled = WIDTH * done / total.max(1);
-            eprint!(
-                "\r\x1b[2Kgeneration {generation} [{}{}] {done}/{total} jobs",
-                "#".repeat(filled),
-                " ".repeat(WIDTH - filled)
-            );
-        }
+    fn progress(&mut self, generation: u32, progress: &Progress) {
+        self.progress.update(generation, progress);
     }
 
     fn generation(
@@ -248,6 +246,7 @@ impl Reporter for FileReporter {
         champion: &Individual,
     ) -> Result<(), ReportError> {
         self.clear_progress();
+        self.progress.generation_begins();
         let wall_seconds = self.wall_offset + wall_seconds;
         self.wall_seconds = wall_seconds;
         let mut line = serde_json::to_value(report).map_err(|e| ReportError(e.to_string()))?;
