@@ -216,7 +216,7 @@ pub fn main(registry: Registry) -> ExitCode {
         Ok(run::RunEnd::Finished) => ExitCode::SUCCESS,
         Ok(run::RunEnd::Stopped(signal)) => ExitCode::from(signal.exit_status()),
         Err(err) => {
-            eprintln!("{program}: {err:#}");
+            eprintln!("{program}: {}", eant_worker::cli::error_text(&err));
             ExitCode::FAILURE
         }
     }

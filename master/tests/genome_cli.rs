@@ -49,6 +49,11 @@ fn bad_genome_files_fail_with_one_clear_line() {
             "rule child-count",
         ),
         (
+            "top-input.json",
+            good.replace("\"inputs\":2,", "\"inputs\":1,"),
+            "an input gene stands at the top level",
+        ),
+        (
             "nan.json",
             good.replace("\"weight\":0.0}", "\"weight\":NaN}"),
             "not valid genome JSON",
@@ -62,6 +67,14 @@ fn bad_genome_files_fail_with_one_clear_line() {
         assert_eq!(err.lines().count(), 1, "{name}: one line: {err}");
         assert!(err.contains(expected), "{name}: {err}");
         assert!(!err.contains("panicked"), "{name}: {err}");
+        // Each cause once: no "EOF while parsing …: EOF while parsing …".
+        let causes: Vec<&str> = err.trim_end().split(": ").collect();
+        for (i, cause) in causes.iter().enumerate() {
+            assert!(
+                !causes[i + 1..].contains(cause),
+                "{name}: said twice: {err}"
+            );
+        }
     }
     let out = master(&["genome", "check", "/nonexistent/genome.json"]);
     assert!(!out.status.success());

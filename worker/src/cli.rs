@@ -184,8 +184,46 @@ pub fn main(registry: Registry) -> ExitCode {
     match runtime.block_on(crate::run(options, stop_signal())) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("{program}: {err:#}");
+            eprintln!("{program}: {}", error_text(&err));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// An error and its causes on one line, each said once: a layer that quotes its
+/// source in its own words (`not valid JSON: EOF while parsing …`) is not followed by
+/// the same words again.
+pub fn error_text(err: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in err.chain() {
+        let said = cause.to_string();
+        if text.contains(&said) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&said);
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_cause_is_said_once() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("not valid: {0}")]
+        struct Quoting(#[from] std::io::Error);
+        let inner = std::io::Error::other("EOF while parsing a list");
+        let err = anyhow::Error::from(Quoting(inner)).context("/tmp/bad.json");
+        assert_eq!(
+            error_text(&err),
+            "/tmp/bad.json: not valid: EOF while parsing a list"
+        );
+        let plain = anyhow::anyhow!("the cause").context("the context");
+        assert_eq!(error_text(&plain), "the context: the cause");
     }
 }

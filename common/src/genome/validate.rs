@@ -172,8 +172,9 @@ pub enum GenomeError {
     },
     /// A gene other than a neuron stands at the top level, where only outputs may.
     #[error(
-        "gene {gene}: rule {}: a {kind} gene stands at the top level, where only output neurons may (does a neuron before it have more children than it declares?)",
-        Rule::OnlyNeuronsAreOutputs
+        "gene {gene}: rule {}: {} {kind} gene stands at the top level, where only output neurons may (does a neuron before it have more children than it declares?)",
+        Rule::OnlyNeuronsAreOutputs,
+        article(kind)
     )]
     NotANeuronAtTop {
         /// The gene's index.
@@ -650,5 +651,13 @@ mod tests {
         let mut g = Genome::minimal(2, 1).unwrap();
         let err = g.set_weights(&[1.0, 2.0, 3.0]).unwrap_err();
         assert_violation(&err, Rule::WeightCount, None);
+    }
+}
+
+/// "an" before a vowel, "a" before anything else: "an input gene", "a bias gene".
+fn article(word: &str) -> &'static str {
+    match word.chars().next() {
+        Some('a' | 'e' | 'i' | 'o' | 'u') => "an",
+        _ => "a",
     }
 }
