@@ -273,3 +273,44 @@ fn a_worker_configured_by_its_environment_joins_and_bad_counts_are_refused() {
         assert!(stderr.contains("0 is not in 1.."), "{variable}: {stderr}");
     }
 }
+
+/// Every event a worker logs once registered names the run, as its master's do: the
+/// logs of many machines can be read together.
+#[test]
+fn a_workers_log_events_carry_the_run_id() {
+    let config = scratch("worker-run-id.toml", "generations = 1\nmax_population = 2\n");
+    let out = out_dir("worker-run-id");
+    let master = Master::start(&config, &out, &[]);
+    let address = master.address();
+    let worker = Command::new(eant_tests::cluster::worker_binary())
+        .args(["--master", &address, "--threads", "1", "--log-format", "json"])
+        .env("RUST_LOG", "debug")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the worker starts");
+    let started = master.wait_for("run started", None);
+    let run_id = started["fields"]["run_id"].as_str().unwrap().to_string();
+    master.finish();
+    let said = worker.wait_with_output().unwrap();
+    assert!(said.status.success());
+    let events: Vec<serde_json::Value> = String::from_utf8_lossy(&said.stderr)
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .filter(|e: &serde_json::Value| e["target"] == "eant_worker")
+        .collect();
+    let registered = events
+        .iter()
+        .position(|e| e["fields"]["message"] == "registered")
+        .expect("a registered event");
+    let after = &events[registered..];
+    assert!(after.len() >= 3, "{after:?}");
+    for event in after {
+        assert_eq!(event["fields"]["run_id"], run_id.as_str(), "{event}");
+    }
+    assert!(
+        after
+            .iter()
+            .any(|e| e["fields"]["message"] == "job completed"),
+        "{after:?}"
+    );
+}

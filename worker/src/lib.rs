@@ -331,11 +331,14 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     let registry = options.registry.clone();
     let task = tokio::task::spawn_blocking(move || build_task(&registry, &spec)).await??;
     let fingerprint = task.fingerprint();
-    tracing::info!(worker = worker_id, run_id = %reply.run_id, task = task.name(), %fingerprint, "registered");
+    // Every event from here on names the run: a worker's log is read beside its master's.
+    let run_id: Arc<str> = reply.run_id.clone().into();
+    tracing::info!(worker = worker_id, run_id = %run_id, task = task.name(), %fingerprint, "registered");
 
     let running: Arc<Mutex<BTreeSet<u64>>> = Arc::default();
     let heartbeat = {
         let (mut rpc, running, id) = (rpc.clone(), Arc::clone(&running), Arc::clone(&id));
+        let run_id = Arc::clone(&run_id);
         let interval = Duration::from_millis(reply.heartbeat_interval_ms.max(100));
         tokio::spawn(async move {
             let mut ticks = tokio::time::interval(interval);
@@ -359,11 +362,11 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
                 {
                     Err(err) if !failing => {
                         failing = true;
-                        tracing::warn!(worker = worker_id, error = %err, "heartbeat failed; retrying each interval");
+                        tracing::warn!(worker = worker_id, run_id = %run_id, error = %err, "heartbeat failed; retrying each interval");
                     }
                     Ok(_) if failing => {
                         failing = false;
-                        tracing::info!(worker = worker_id, "heartbeats answered again");
+                        tracing::info!(worker = worker_id, run_id = %run_id, "heartbeats answered again");
                     }
                     _ => {}
                 }
@@ -374,6 +377,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     let lease_ttl = Duration::from_millis(reply.lease_ttl_ms.max(100));
     let completer = {
         let (mut rpc, running, id) = (rpc.clone(), Arc::clone(&running), Arc::clone(&id));
+        let run_id = Arc::clone(&run_id);
         tokio::spawn(async move {
             while let Some(done) = done_rx.recv().await {
                 let worker_id = id.load(Ordering::Relaxed);
@@ -396,17 +400,17 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
                 loop {
                     match rpc.complete(request.clone()).await {
                         Ok(reply) if !reply.get_ref().accepted => {
-                            tracing::warn!(worker = worker_id, job = done.job_id, reason = %reply.get_ref().reason, "result not accepted");
+                            tracing::warn!(worker = worker_id, run_id = %run_id, job = done.job_id, reason = %reply.get_ref().reason, "result not accepted");
                         }
                         Ok(_) => {
-                            tracing::debug!(worker = worker_id, job = done.job_id, "job completed")
+                            tracing::debug!(worker = worker_id, run_id = %run_id, job = done.job_id, "job completed")
                         }
                         Err(err) if is_transient(&err) && tokio::time::Instant::now() < give_up => {
                             tokio::time::sleep(backoff.next()).await;
                             continue;
                         }
                         Err(err) => {
-                            tracing::warn!(worker = worker_id, job = done.job_id, error = %err, "completing failed; the result is dropped")
+                            tracing::warn!(worker = worker_id, run_id = %run_id, job = done.job_id, error = %err, "completing failed; the result is dropped")
                         }
                     }
                     break;
@@ -452,7 +456,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
                 // state, this worker none that matters, so wait for it to come back.
                 drop(permits);
                 let wait = backoff.next();
-                tracing::warn!(worker = worker_id, error = %status, retry_in_ms = wait.as_millis() as u64, "master unavailable; retrying");
+                tracing::warn!(worker = worker_id, run_id = %run_id, error = %status, retry_in_ms = wait.as_millis() as u64, "master unavailable; retrying");
                 tokio::select! {
                     () = tokio::time::sleep(wait) => {}
                     () = &mut shutdown => break,
@@ -464,13 +468,13 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
                 // resumed the run on this address: join again. Jobs held under the old id
                 // were re-queued by the master already.
                 drop(permits);
-                tracing::warn!(worker = worker_id, error = %status, "the master does not know this worker; registering again");
+                tracing::warn!(worker = worker_id, run_id = %run_id, error = %status, "the master does not know this worker; registering again");
                 let new_id = tokio::select! {
                     new_id = register_again(&mut rpc, register(fingerprint.clone()), &mut backoff) => new_id?,
                     () = &mut shutdown => break,
                 };
                 id.store(new_id, Ordering::Relaxed);
-                tracing::info!(worker = new_id, "registered again");
+                tracing::info!(worker = new_id, run_id = %run_id, "registered again");
                 continue;
             }
             Err(status) => {
@@ -479,7 +483,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
             }
         };
         if reply.finished {
-            tracing::info!(worker = worker_id, "the run is over");
+            tracing::info!(worker = worker_id, run_id = %run_id, "the run is over");
             break;
         }
         for job in reply.jobs {
@@ -489,16 +493,16 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
                 .expect("no panics holding it")
                 .insert(job.job_id);
             let (job_id, attempt) = (job.job_id, job.attempt);
-            let (task, done_tx) = (Arc::clone(&task), done_tx.clone());
+            let (task, done_tx, run_id) = (Arc::clone(&task), done_tx.clone(), Arc::clone(&run_id));
             // A dedicated thread: optimisations never run on the runtime.
             std::thread::spawn(move || {
                 let results = match job_from_wire(&job, MAX_GENES) {
                     Ok((_, _, exploit)) => exploit.run_all(task.as_ref(), threads_per_job).map_err(|err| {
-                        tracing::error!(worker = worker_id, job = job_id, error = %err, "job failed");
+                        tracing::error!(worker = worker_id, run_id = %run_id, job = job_id, error = %err, "job failed");
                         format!("the job failed: {err}")
                     }),
                     Err(err) => {
-                        tracing::error!(worker = worker_id, job = job_id, error = %err, "malformed job");
+                        tracing::error!(worker = worker_id, run_id = %run_id, job = job_id, error = %err, "malformed job");
                         Err(format!("a malformed job: {err}"))
                     }
                 };
@@ -520,7 +524,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     rpc.deregister(v1::DeregisterRequest { worker_id })
         .await
         .ok();
-    tracing::info!(worker = worker_id, "deregistered");
+    tracing::info!(worker = worker_id, run_id = %run_id, "deregistered");
     Ok(())
 }
 
