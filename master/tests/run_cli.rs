@@ -147,6 +147,9 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
     let said: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
     let best = lines.last().unwrap()["best_error"].as_f64().unwrap();
     let error = said["error"].as_f64().unwrap();
+    // One network, one e: the fitness, the champion's score and eval agree to the bit.
+    let champion = lines.last().unwrap()["champion_error"].as_f64().unwrap();
+    assert_eq!((best, error), (champion, champion));
     assert!(
         (error - best).abs() <= 1e-9 * best,
         "eval {error} vs run {best}"
@@ -184,7 +187,7 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
     assert!(!again.status.success());
     let err = String::from_utf8(again.stderr).unwrap();
     assert!(
-        err.contains("is a run folder with 1 finished generation"),
+        err.contains("is a run folder with 3 finished generations"),
         "{err}"
     );
 }

@@ -114,10 +114,15 @@ struct ServoReport {
 }
 
 impl ServoReport {
+    /// The champion's e on the fitted and the held-out poses, from the evaluator the
+    /// fitness itself uses: a network has one e in a run's outputs (best_error equals
+    /// champion_error without a margin, to the bit). The normative evaluation, the
+    /// spec's reference, agrees with it to 1e-9 relative (tests/servo_fast.rs).
     fn errors(&self, genome: &Genome) -> Result<(f64, f64), TaskError> {
+        let weights = genome.weights();
         Ok((
-            self.fitted.evaluate_genome(genome)?.error,
-            self.heldout.evaluate_genome(genome)?.error,
+            self.fitted.evaluator(genome)?.error(&weights)?,
+            self.heldout.evaluator(genome)?.error(&weights)?,
         ))
     }
 }
@@ -158,7 +163,10 @@ impl TaskReport for ServoReport {
     fn eval(&self, genome: &Genome) -> Result<Evaluation, TaskError> {
         let task = &self.fitted;
         let set = task.set();
-        let eval = task.evaluate_genome(genome)?;
+        // e as the run reported it; the counts of lost markers and touches from the
+        // normative evaluation, whose e agrees to 1e-9 relative.
+        let mut eval = task.evaluate_genome(genome)?;
+        eval.error = task.evaluator(genome)?.error(&genome.weights())?;
         let ys = *task.y_star();
         let no_move = task.evaluate_normative(baseline::no_move).error;
         let jacobian = task
