@@ -1,9 +1,13 @@
 //! `eant-master table`: rows from run directories, with both pose sets' errors in their
-//! own columns whichever set a run was fitted to, and bad requests named.
+//! own columns whichever set a run was fitted to; pole runs, from real small runs of the
+//! binary, in a table of their own; bad requests and mixes named.
+
+mod pole_runs;
 
 use std::path::PathBuf;
 
 use eant_tests::master;
+use pole_runs::{lines, name, pole_runs, summary};
 
 fn run_dir(name: &str, config: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("eant-table-{}-{name}", std::process::id()));
@@ -175,4 +179,111 @@ fn rows_at_budgets_take_the_champion_within_each() {
     ]);
     let err = String::from_utf8_lossy(&both.stderr);
     assert!(!both.status.success() && err.contains("not both"), "{err}");
+}
+
+/// Real sp, dpv and dpnv runs: each row the task, seed, generations, evaluations, where
+/// the run solved (with the spec's count from summary.json), the champion's steps or
+/// Gruau fitness, and DPNV's success tests and generalisation; at a generation and at a
+/// budget too. The old table wanted servo errors of them.
+#[test]
+fn pole_runs_have_a_table_of_their_own() {
+    let runs = pole_runs();
+    let (dpv, sp, dpnv) = (&runs.dpv, &runs.sp, &runs.dpnv);
+    let text = stdout_of(&[
+        "table",
+        dpv.to_str().unwrap(),
+        sp.to_str().unwrap(),
+        dpnv.to_str().unwrap(),
+    ]);
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows.len(), 2 + 3, "{text}");
+    assert_eq!(
+        rows[0],
+        "| run | task | seed | generations | evaluations | solved | champion | success tests (long / generalisation) | generalisation |"
+    );
+    let fevals = |dir: &PathBuf, g: usize| lines(dir)[g]["fevals"].as_u64().unwrap();
+    let evaluations = |dir: &PathBuf| summary(dir)["evaluations"].as_u64().unwrap();
+    assert_eq!(
+        rows[2],
+        format!(
+            "| {}, generation 2 | dpv | 1 | 3 | {} | generation 2, after {} evaluations | 100,000 steps | – | – |",
+            name(dpv),
+            fevals(dpv, 2),
+            evaluations(dpv)
+        )
+    );
+    assert_eq!(
+        rows[3],
+        format!(
+            "| {}, generation 0 | sp | 1 | 1 | {} | generation 0, after {} evaluations | 100,000 steps | – | – |",
+            name(sp),
+            fevals(sp, 0),
+            evaluations(sp)
+        )
+    );
+    let line = &lines(dpnv)[0];
+    assert_eq!(
+        rows[4],
+        format!(
+            "| {}, generation 0 | dpnv | 1 | 1 | {} | generation 0, after {} evaluations | Gruau fitness {:.4}, 1,000 steps | 1 / 1 | {} / 625 |",
+            name(dpnv),
+            fevals(dpnv, 0),
+            evaluations(dpnv),
+            line["champion_fitness"].as_f64().unwrap(),
+            line["champion_generalization"].as_u64().unwrap()
+        )
+    );
+    // Before it solved: not solved, and the champion's steps then.
+    let early = stdout_of(&["table", dpv.to_str().unwrap(), "--at", "0"]);
+    let steps = lines(dpv)[0]["champion_steps"].as_u64().unwrap();
+    assert_eq!(
+        early.lines().nth(2).unwrap(),
+        format!(
+            "| {}, generation 0 | dpv | 1 | 1 | {} | no | {steps} steps | – | – |",
+            name(dpv),
+            fevals(dpv, 0)
+        )
+    );
+    // At a budget between generations 1 and 2: generation 1.
+    let budget = fevals(dpv, 1) + 1;
+    let at_budget = stdout_of(&[
+        "table",
+        dpv.to_str().unwrap(),
+        "--budget",
+        &budget.to_string(),
+    ]);
+    assert!(
+        at_budget.lines().nth(2).unwrap().starts_with(&format!(
+            "| {}, budget {budget}, generation 1 | dpv |",
+            name(dpv)
+        )),
+        "{at_budget}"
+    );
+}
+
+/// servo3 and pole runs do not share a table; a task the tool does not read is refused
+/// naming those it does.
+#[test]
+fn servo_and_pole_runs_are_not_tabulated_together() {
+    let runs = pole_runs();
+    let servo = run_dir("with-pole", "");
+    let said = master(&["table", servo.to_str().unwrap(), runs.dpv.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(
+        !said.status.success()
+            && err.contains("a servo3 run")
+            && err.contains("a dpv run")
+            && err.contains("servo3 runs or pole runs"),
+        "{err}"
+    );
+    let other = run_dir("other-task", "task = \"mountain_car\"\n");
+    let said = master(&["table", other.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(
+        !said.status.success()
+            && err.contains("\"mountain_car\"")
+            && err.contains("servo3 and the pole tasks sp, dpv and dpnv"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
 }

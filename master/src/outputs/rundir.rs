@@ -1,12 +1,45 @@
 //! A finished or running run directory as the offline tools (`plot`, `table`) read it:
-//! its effective settings, its name, and each line of `generations.jsonl`.
+//! its effective settings, its name, what its task's lines hold, and each line of
+//! `generations.jsonl`. A run of a task this build does not know is refused here, naming
+//! the tasks the tools read.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use eant_common::config::RunConfig;
+use eant_common::pole::{PoleKind, PoleSettings};
 use eant_common::registry::Registry;
 use eant_common::servo::{PoseSet, ServoSettings};
+
+/// The tasks whose runs `plot` and `table` read in full, for the messages that refuse
+/// others.
+pub const SUPPORTED_TASKS: &str = "servo3 and the pole tasks sp, dpv and dpnv";
+
+/// What a run's lines hold, by its task.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RunTask {
+    /// servo3: each champion's e on both pose sets.
+    Servo,
+    /// A pole benchmark: each champion's steps, fitness and success test.
+    Pole(PoleKind, PoleSettings),
+    /// Another task of this build (e.g. the mountain-car example's): the engine's own
+    /// fields alone, its objective best_error among them.
+    Other,
+}
+
+impl RunTask {
+    /// The kind of a run of `config`'s task.
+    pub fn of(config: &RunConfig) -> Self {
+        if config.task == eant_common::servo::TASK_NAME {
+            return RunTask::Servo;
+        }
+        match PoleKind::from_name(&config.task) {
+            // The registry has checked the section already.
+            Some(kind) => RunTask::Pole(kind, PoleSettings::of(config).unwrap_or_default()),
+            None => RunTask::Other,
+        }
+    }
+}
 
 /// One point of a traced run: its evaluations, and e on the 937 test poses and on the
 /// 2000 training poses.
@@ -26,6 +59,8 @@ pub struct RunLog {
     pub name: String,
     /// The run's effective settings, from its `config.toml`.
     pub config: RunConfig,
+    /// What the run's lines hold, by its task.
+    pub task: RunTask,
     /// The servo task's settings (its defaults for a run on another task): which pose
     /// set the run was fitted to.
     pub servo: ServoSettings,
@@ -41,9 +76,22 @@ impl RunLog {
         let config_path = dir.join("config.toml");
         let config_text = std::fs::read_to_string(&config_path)
             .with_context(|| format!("{} is not a run directory", dir.display()))?;
+        // A run of a task this build does not know (another build's): say what the
+        // tools read, rather than only that the config's task is unknown.
+        let named = toml::from_str::<toml::Table>(&config_text)
+            .ok()
+            .and_then(|t| t.get("task")?.as_str().map(String::from));
+        if let Some(task) = named.filter(|t| registry.get(t).is_err()) {
+            bail!(
+                "{}: a run of task {task:?}, which this build does not know: plot and \
+                 table read runs of {SUPPORTED_TASKS}",
+                dir.display()
+            );
+        }
         let config = registry
             .config_from_toml(&config_text, None)
             .with_context(|| format!("{}", config_path.display()))?;
+        let task = RunTask::of(&config);
         let servo = ServoSettings::of(&config).unwrap_or_default();
         let log_path = dir.join("generations.jsonl");
         let lines = read_jsonl(&log_path)?;
@@ -54,6 +102,7 @@ impl RunLog {
         Ok(RunLog {
             name,
             config,
+            task,
             servo,
             log_path,
             lines,
@@ -68,7 +117,8 @@ impl RunLog {
             .log_path
             .with_file_name(crate::outputs::reporter::TRACE_FILE);
         let one_optimisation = self.config.generations == 1 && self.config.runs_per_individual == 1;
-        if !one_optimisation || !path.exists() {
+        // Only servo traces carry errors on the pose sets.
+        if !one_optimisation || !path.exists() || self.task != RunTask::Servo {
             return Ok(None);
         }
         let mut points = Vec::new();
@@ -133,4 +183,23 @@ fn read_jsonl(path: &Path) -> Result<Vec<(usize, serde_json::Value)>> {
             Ok((n + 1, value))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_runs_task_says_what_its_lines_hold() {
+        let config = |task: &str| RunConfig {
+            task: task.into(),
+            ..RunConfig::default()
+        };
+        assert!(matches!(
+            RunTask::of(&config("dpnv")),
+            RunTask::Pole(PoleKind::Dpnv, _)
+        ));
+        assert_eq!(RunTask::of(&config("servo3")), RunTask::Servo);
+        assert_eq!(RunTask::of(&config("mountain_car")), RunTask::Other);
+    }
 }

@@ -1,13 +1,19 @@
 //! `eant-master table`: the results table of EXPERIMENTS.md from run directories, one
-//! Markdown row per run and generation. Every row gives the champion's error on both
-//! pose sets, whichever the run was fitted to, so that train- and test-fitted runs sit in
-//! one table: e on the paper's 937 poses, e on the 2000 training poses, the RMS marker
-//! error on the 937, the error per pose on the fitted and the held-out set and their gap.
+//! Markdown row per run and generation. For servo3 runs every row gives the champion's
+//! error on both pose sets, whichever the run was fitted to, so that train- and
+//! test-fitted runs sit in one table: e on the paper's 937 poses, e on the 2000 training
+//! poses, the RMS marker error on the 937, the error per pose on the fitted and the
+//! held-out set and their gap. Pole runs (sp, dpv, dpnv, in any mix) have a table of
+//! their own ([`POLE_HEADER`]): the task and its switches, the seed, the generations and
+//! evaluations, whether and when the run solved (with the spec's count from
+//! `summary.json`), the champion's steps (dpnv: its Gruau fitness), and DPNV's success
+//! tests and generalisation. A table of servo3 and pole runs together is refused.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use crate::outputs::rundir::RunLog;
+use crate::outputs::rundir::{RunLog, RunTask, SUPPORTED_TASKS};
 use anyhow::{Context, Result, bail};
+use eant_common::pole::{PoleKind, PoleSettings};
 use eant_common::registry::Registry;
 use eant_common::servo::PoseSet;
 
@@ -109,15 +115,10 @@ fn thousands(n: u64) -> String {
     out
 }
 
-/// The rows of `dir` at `budgets` (each run's champion within that many evaluations), at
-/// `generations` (each must be in its log), or at its last one.
-pub fn read_rows(
-    registry: &Registry,
-    dir: &Path,
-    generations: &[u32],
-    budgets: &[u64],
-) -> Result<Vec<Row>> {
-    let run = RunLog::read(registry, dir)?;
+/// The rows of a servo3 `run` at `budgets` (each run's champion within that many
+/// evaluations), at `generations` (each must be in its log), or at its last one.
+pub fn read_rows(run: &RunLog, generations: &[u32], budgets: &[u64]) -> Result<Vec<Row>> {
+    let dir = run.log_path.parent().unwrap_or(&run.log_path);
     let mut rows = Vec::new();
     for (n, value) in &run.lines {
         let at = || run.at(*n);
@@ -213,7 +214,185 @@ pub fn read_rows(
         .collect()
 }
 
-/// Prints the header and every run's rows.
+/// One generation of one pole run, as its generations.jsonl line says, or the run at an
+/// evaluation budget.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoleRow {
+    /// The run directory's name.
+    pub run: String,
+    /// The benchmark.
+    pub kind: PoleKind,
+    /// Its switches (cart friction, bias input).
+    pub settings: PoleSettings,
+    /// The run's seed.
+    pub seed: u64,
+    /// The generation of the log line the row comes from.
+    pub generation: u32,
+    /// The budget this row is the run at (`--budget`); absent: a generation's row.
+    pub budget: Option<u64>,
+    /// Evaluations spent to the end of this generation.
+    pub fevals: u64,
+    /// The first generation up to this one that solved the task.
+    pub solved_in: Option<u32>,
+    /// The spec's evaluations to the solution, from `summary.json` (a finished run).
+    pub solution_evaluations: Option<u64>,
+    /// The champion's balancing steps.
+    pub steps: u64,
+    /// The champion's fitness (dpnv: Gruau's).
+    pub fitness: f64,
+    /// DPNV: the champion's generalisation starts passed, of 625, when it was tested.
+    pub generalization: Option<u64>,
+    /// Long tests run to the end of this generation.
+    pub long_tests: u64,
+    /// Generalisation tests run to the end of this generation.
+    pub generalization_tests: u64,
+}
+
+/// The pole table's Markdown header row and its alignment row.
+pub const POLE_HEADER: &str = "| run | task | seed | generations | evaluations | solved | champion | success tests (long / generalisation) | generalisation |\n|---|---|---:|---:|---:|---|---:|---:|---:|";
+
+impl PoleRow {
+    fn markdown(&self) -> String {
+        let at = match self.budget {
+            None => format!("generation {}", self.generation),
+            Some(b) => format!("budget {}, generation {}", thousands(b), self.generation),
+        };
+        let switches: Vec<&str> = [
+            (self.settings.cart_friction, "cart friction"),
+            (self.settings.bias_input, "bias input"),
+        ]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+        .collect();
+        let task = match switches.is_empty() {
+            true => self.kind.name().to_string(),
+            false => format!("{} ({})", self.kind.name(), switches.join(", ")),
+        };
+        let solved = match (self.solved_in, self.solution_evaluations) {
+            (None, _) => "no".to_string(),
+            (Some(g), None) => format!("generation {g}"),
+            (Some(g), Some(e)) => format!("generation {g}, after {} evaluations", thousands(e)),
+        };
+        let dpnv = self.kind == PoleKind::Dpnv;
+        let champion = match dpnv {
+            true => format!(
+                "Gruau fitness {:.4}, {} steps",
+                self.fitness,
+                thousands(self.steps)
+            ),
+            false => format!("{} steps", thousands(self.steps)),
+        };
+        let tests = match dpnv {
+            true => format!("{} / {}", self.long_tests, self.generalization_tests),
+            false => "–".into(),
+        };
+        let generalization = self
+            .generalization
+            .map_or_else(|| "–".to_string(), |g| format!("{g} / 625"));
+        format!(
+            "| {}, {at} | {task} | {} | {} | {} | {solved} | {champion} | {tests} | {generalization} |",
+            self.run,
+            self.seed,
+            self.generation + 1,
+            thousands(self.fevals),
+        )
+    }
+}
+
+/// The spec's evaluations to the solution, from a finished pole run's `summary.json`.
+fn solution_evaluations(run: &RunLog) -> Result<Option<u64>> {
+    let path = run.log_path.with_file_name("summary.json");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    let summary: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    Ok(summary["evaluations"].as_u64())
+}
+
+/// The rows of a pole `run` at `budgets` (the last generation within each), at
+/// `generations` (each must be in its log), or at its last one.
+pub fn pole_rows(run: &RunLog, generations: &[u32], budgets: &[u64]) -> Result<Vec<PoleRow>> {
+    let RunTask::Pole(kind, settings) = run.task else {
+        bail!("{} is not a pole run", run.name);
+    };
+    let solution = solution_evaluations(run)?;
+    let mut rows: Vec<PoleRow> = Vec::new();
+    for (n, value) in &run.lines {
+        let at = || run.at(*n);
+        let count = |key: &str| {
+            value[key]
+                .as_u64()
+                .with_context(|| format!("{}: no count {key}", at()))
+        };
+        let fitness = value["champion_fitness"]
+            .as_f64()
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .with_context(|| format!("{}: no finite, non-negative champion_fitness", at()))?;
+        let generation = u32::try_from(count("generation")?).with_context(at)?;
+        let tests = |key: &str| value["tests"][key].as_u64().unwrap_or(0);
+        let before = rows.last();
+        let solved_in = before
+            .and_then(|r| r.solved_in)
+            .or_else(|| (value["solved"].as_bool() == Some(true)).then_some(generation));
+        rows.push(PoleRow {
+            run: run.name.clone(),
+            kind,
+            settings,
+            seed: run.config.seed,
+            generation,
+            budget: None,
+            fevals: count("fevals")?,
+            solved_in,
+            solution_evaluations: solved_in.and(solution),
+            steps: count("champion_steps")?,
+            fitness,
+            generalization: value["champion_generalization"].as_u64(),
+            long_tests: before.map_or(0, |r| r.long_tests) + tests("long"),
+            generalization_tests: before.map_or(0, |r| r.generalization_tests)
+                + tests("generalization"),
+        });
+    }
+    if !budgets.is_empty() {
+        return budgets
+            .iter()
+            .map(|&budget| {
+                rows.iter()
+                    .rev()
+                    .find(|r| r.fevals <= budget)
+                    .map(|r| PoleRow {
+                        budget: Some(budget),
+                        ..r.clone()
+                    })
+                    .with_context(|| {
+                        format!(
+                            "{} has no generation within {budget} evaluations",
+                            run.log_path.display()
+                        )
+                    })
+            })
+            .collect();
+    }
+    if generations.is_empty() {
+        return match rows.pop() {
+            Some(last) => Ok(vec![last]),
+            None => bail!("{} has no finished generation", run.log_path.display()),
+        };
+    }
+    generations
+        .iter()
+        .map(|&g| {
+            rows.iter()
+                .find(|r| r.generation == g)
+                .cloned()
+                .with_context(|| format!("{} has no generation {g}", run.log_path.display()))
+        })
+        .collect()
+}
+
+/// Prints the header and every run's rows: a servo3 table, or a pole one.
 pub fn table(
     registry: &Registry,
     runs: &[PathBuf],
@@ -223,11 +402,47 @@ pub fn table(
     if !generations.is_empty() && !budgets.is_empty() {
         bail!("rows are at generations (--at) or at budgets (--budget), not both");
     }
-    let mut text = HEADER.to_string();
-    for dir in runs {
-        for row in read_rows(registry, dir, generations, budgets)? {
+    let logs = runs
+        .iter()
+        .map(|dir| RunLog::read(registry, dir))
+        .collect::<Result<Vec<_>>>()?;
+    if let Some(other) = logs.iter().find(|r| r.task == RunTask::Other) {
+        bail!(
+            "{}: a run of task {:?}: table reads runs of {SUPPORTED_TASKS}",
+            other.name,
+            other.config.task
+        );
+    }
+    let first = logs.first().context("no run directory to tabulate")?;
+    let is_pole = |run: &RunLog| matches!(run.task, RunTask::Pole(..));
+    if let Some(other) = logs.iter().find(|r| is_pole(r) != is_pole(first)) {
+        bail!(
+            "{} is a {} run and {} a {} run: a table holds servo3 runs or pole runs (sp, \
+             dpv and dpnv), not both (table reads runs of {SUPPORTED_TASKS})",
+            first.name,
+            first.config.task,
+            other.name,
+            other.config.task
+        );
+    }
+    let mut text = match is_pole(first) {
+        true => POLE_HEADER.to_string(),
+        false => HEADER.to_string(),
+    };
+    for run in &logs {
+        let rows = match is_pole(run) {
+            true => pole_rows(run, generations, budgets)?
+                .iter()
+                .map(PoleRow::markdown)
+                .collect(),
+            false => read_rows(run, generations, budgets)?
+                .iter()
+                .map(Row::markdown)
+                .collect::<Vec<_>>(),
+        };
+        for row in rows {
             text.push('\n');
-            text.push_str(&row.markdown());
+            text.push_str(&row);
         }
     }
     println!("{text}");
@@ -304,5 +519,45 @@ mod tests {
         );
         assert_eq!(thousands(999), "999");
         assert_eq!(thousands(1_000), "1,000");
+    }
+
+    #[test]
+    fn a_pole_row_names_its_switches_and_its_measure() {
+        let row = PoleRow {
+            run: "p".into(),
+            kind: PoleKind::Dpnv,
+            settings: PoleSettings {
+                cart_friction: true,
+                ..PoleSettings::default()
+            },
+            seed: 7,
+            generation: 4,
+            budget: None,
+            fevals: 12_345,
+            solved_in: Some(3),
+            solution_evaluations: None,
+            steps: 1_000,
+            fitness: 0.109_48,
+            generalization: Some(351),
+            long_tests: 4,
+            generalization_tests: 2,
+        };
+        assert_eq!(
+            row.markdown(),
+            "| p, generation 4 | dpnv (cart friction) | 7 | 5 | 12,345 | generation 3 | Gruau fitness 0.1095, 1,000 steps | 4 / 2 | 351 / 625 |"
+        );
+        let dpv = PoleRow {
+            kind: PoleKind::Dpv,
+            settings: PoleSettings::default(),
+            budget: Some(20_000),
+            solved_in: None,
+            steps: 207,
+            generalization: None,
+            ..row
+        };
+        assert_eq!(
+            dpv.markdown(),
+            "| p, budget 20,000, generation 4 | dpv | 7 | 5 | 12,345 | no | 207 steps | – | – |"
+        );
     }
 }
