@@ -98,24 +98,35 @@ enum Command {
     /// comparison needs: success rate, median, mean and range of evaluations,
     /// generalisation scores, network sizes.
     Seeds(seeds::SeedsArgs),
-    /// The paper's Figure 3 from run directories: each run's best error per generation,
-    /// with the no-movement and Image Jacobian errors as reference lines (SVG).
+    /// A figure from run directories, after the paper's Figure 3: per generation, each
+    /// servo3 run's champion error with the no-movement and Image Jacobian errors as
+    /// reference lines, or each pole run's champion steps (sp, dpv) or Gruau fitness
+    /// (dpnv), solved generations marked.
     Plot {
         /// Run directories (each with config.toml and generations.jsonl).
         #[arg(required = true)]
         runs: Vec<PathBuf>,
+        /// The figure: FIG.svg, or FIG.png (rendered from the same SVG).
         #[arg(long)]
         out: PathBuf,
-        /// A logarithmic error axis.
+        /// A logarithmic vertical axis.
         #[arg(long)]
         log: bool,
         /// The horizontal axis: exploration generations, or evaluations spent (log axis;
         /// a traced one-optimisation run is drawn from its trace.jsonl).
         #[arg(long = "x", value_enum, default_value = "generations")]
         x_axis: plot::XAxis,
+        /// The figure's title (default: the runs' task, what is drawn, and their methods).
+        #[arg(long)]
+        title: Option<String>,
+        /// Add the runs' median curve (against evaluations, of each run's best so far).
+        #[arg(long)]
+        median: bool,
     },
-    /// The results table (Markdown) from run directories: each champion's error on both
-    /// pose sets, its size, the evaluations and the wall time so far.
+    /// The results table (Markdown) from run directories: for servo3 runs each
+    /// champion's error on both pose sets, its size, the evaluations and the wall time so
+    /// far; for pole runs the task, seed, generations, evaluations, when the run solved,
+    /// the champion's steps or Gruau fitness, and the success tests.
     Table {
         /// Run directories (each with config.toml and generations.jsonl).
         #[arg(required = true)]
@@ -228,7 +239,17 @@ fn run(cli: Cli, registry: Registry) -> Result<()> {
             out,
             log,
             x_axis,
-        } => plot::plot(&registry, &runs, &out, log, x_axis)?,
+            title,
+            median,
+        } => {
+            let options = plot::PlotOptions {
+                log_scale: log,
+                x_axis,
+                title,
+                median,
+            };
+            plot::plot(&registry, &runs, &out, &options)?
+        }
         Command::Table {
             runs,
             generations,

@@ -60,7 +60,11 @@ fn run_config(name: &str, toml: &str, threads: &str, extra: &[&str]) -> PathBuf 
     // And the run drew its own Figure 3.
     assert!(told.contains("fitness.svg"), "{told}");
     let figure = std::fs::read_to_string(out.join("fitness.svg")).unwrap();
-    assert!(figure.contains("CMA-ES EANT (") && figure.contains("Image Jacobian ("));
+    assert!(
+        figure.contains("servo3: error on the 937 paper poses, 1 run (")
+            && figure.contains("Image Jacobian ("),
+        "{figure}"
+    );
     let log = String::from_utf8(result.stderr).unwrap();
     let events: Vec<serde_json::Value> = log
         .lines()

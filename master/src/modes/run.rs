@@ -456,14 +456,12 @@ fn finish(
         tracing::info!(run_id, outcome = %record, "run outcome");
     }
     // The run's own Figure 3; a failure to draw it loses no result, so it only warns.
-    if let Some(reference_lines) = &reporter.task_report().figure_lines() {
+    if reporter.task_report().figure_lines().is_some() {
         let figure = out.join("fitness.svg");
-        let generations = crate::tools::plot::XAxis::Generations;
-        let drawn = crate::tools::plot::read_run(registry, out, generations).and_then(|curve| {
-            crate::tools::plot::render(&[curve], reference_lines, &figure, false, generations)
-        });
+        let options = crate::tools::plot::PlotOptions::default();
+        let drawn = crate::tools::plot::draw(registry, &[out.to_path_buf()], &figure, &options);
         match drawn {
-            Ok(()) => files.push("fitness.svg".into()),
+            Ok(_) => files.push("fitness.svg".into()),
             Err(err) => {
                 tracing::warn!(run_id, error = %format!("{err:#}"), "fitness.svg not drawn")
             }
