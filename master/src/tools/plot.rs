@@ -166,6 +166,10 @@ fn method_label(run: &RunLog) -> String {
 /// a traced servo run of one optimisation (one generation of one run, whose evaluations
 /// are the run's) is drawn from its `trace.jsonl`, every budget a point.
 pub fn curve_of(run: &RunLog, x_axis: XAxis) -> Result<Curve> {
+    let fitted = match run.servo.fitness_set {
+        PoseSet::Test => "",
+        PoseSet::Train => ", fitted on 2000 poses",
+    };
     let trace = match x_axis {
         XAxis::Evaluations => run.trace()?,
         XAxis::Generations => None,
@@ -188,10 +192,7 @@ pub fn curve_of(run: &RunLog, x_axis: XAxis) -> Result<Curve> {
     }
     let name = &run.name;
     let detail = match run.task {
-        RunTask::Servo => match run.servo.fitness_set {
-            PoseSet::Test => String::new(),
-            PoseSet::Train => ", fitted on 2000 poses".into(),
-        },
+        RunTask::Servo => fitted.to_string(),
         RunTask::Pole(kind, _) => format!(", {}", kind.name()),
         RunTask::Other => String::new(),
     };
