@@ -278,12 +278,22 @@ fn a_worker_configured_by_its_environment_joins_and_bad_counts_are_refused() {
 /// logs of many machines can be read together.
 #[test]
 fn a_workers_log_events_carry_the_run_id() {
-    let config = scratch("worker-run-id.toml", "generations = 1\nmax_population = 2\n");
+    let config = scratch(
+        "worker-run-id.toml",
+        "generations = 1\nmax_population = 2\n",
+    );
     let out = out_dir("worker-run-id");
     let master = Master::start(&config, &out, &[]);
     let address = master.address();
     let worker = Command::new(eant_tests::cluster::worker_binary())
-        .args(["--master", &address, "--threads", "1", "--log-format", "json"])
+        .args([
+            "--master",
+            &address,
+            "--threads",
+            "1",
+            "--log-format",
+            "json",
+        ])
         .env("RUST_LOG", "debug")
         .stderr(std::process::Stdio::piped())
         .spawn()

@@ -533,14 +533,11 @@ fn draw_figure(
     run_id: &str,
     reporter: &FileReporter,
 ) -> Option<String> {
-    let reference_lines = reporter.task_report().figure_lines()?;
+    reporter.task_report().figure_lines()?;
     let figure = out.join("fitness.svg");
-    let generations = crate::tools::plot::XAxis::Generations;
-    let drawn = crate::tools::plot::read_run(registry, out, generations).and_then(|curve| {
-        crate::tools::plot::render(&[curve], &reference_lines, &figure, false, generations)
-    });
-    match drawn {
-        Ok(()) => Some("fitness.svg".into()),
+    let options = crate::tools::plot::PlotOptions::default();
+    match crate::tools::plot::draw(registry, &[out.to_path_buf()], &figure, &options) {
+        Ok(_) => Some("fitness.svg".into()),
         Err(err) => {
             tracing::warn!(run_id, error = %format!("{err:#}"), "fitness.svg not drawn");
             None
