@@ -71,7 +71,7 @@ fn rows_put_each_pose_set_in_its_column() {
     );
     // Fitted on the 937: the other way round, a gap of 300/2000 against 600/937.
     assert!(
-        rows[5].contains("| test | 600.00 | 300.00 |") && rows[5].contains("| -77 % |"),
+        rows[5].contains("| paper937 | 600.00 | 300.00 |") && rows[5].contains("| -77 % |"),
         "{text}"
     );
     // Without --at: each run's last generation only.
