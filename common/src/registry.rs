@@ -64,6 +64,12 @@ pub trait TaskReport: Send {
     /// Fields added to a generation's line of `generations.jsonl` for its champion
     /// (e.g. its error on held-out data), named `champion_*` by convention.
     fn champion(&self, genome: &Genome) -> Result<JsonMap, TaskError>;
+    /// What `champion.meta.json` says of the champion, from the fields `champion` gave
+    /// it: by default those fields; a task may name them more plainly (servo: its e on
+    /// each pose set, by the set's name).
+    fn champion_meta(&self, champion_fields: &JsonMap) -> JsonMap {
+        champion_fields.clone()
+    }
     /// Fields added to each point of `trace.jsonl` (the point's genome).
     fn trace_point(&self, _genome: &Genome) -> Result<JsonMap, TaskError> {
         Ok(JsonMap::new())

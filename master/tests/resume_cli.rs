@@ -42,6 +42,7 @@ fn checkpoint_state(dir: &Path) -> serde_json::Value {
     object.remove("run_id");
     for line in state["history"].as_array_mut().unwrap() {
         line.as_object_mut().unwrap().remove("wall_seconds");
+        line.as_object_mut().unwrap().remove("generation_seconds");
     }
     state
 }

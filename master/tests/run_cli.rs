@@ -154,6 +154,45 @@ fn a_run_writes_its_outputs_and_repeats_exactly_on_any_thread_count() {
     // One network, one e: the fitness, the champion's score and eval agree to the bit.
     let champion = lines.last().unwrap()["champion_error"].as_f64().unwrap();
     assert_eq!((best, error), (champion, champion));
+    // champion.json's sibling says what it is: its e on both pose sets, by name, its
+    // generation, seed, run and settings.
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(one.join("champion.meta.json")).unwrap())
+            .unwrap();
+    let last = lines.last().unwrap();
+    assert_eq!(meta["error"]["paper937"], last["champion_error"], "{meta}");
+    assert_eq!(
+        meta["error"]["extra2000"], last["champion_heldout_error"],
+        "{meta}"
+    );
+    assert_eq!(meta["fitted_on"], "paper937", "{meta}");
+    assert_eq!(
+        (meta["seed"].as_u64(), &meta["generation"]),
+        (Some(4), &last["generation"])
+    );
+    assert!(
+        meta["run_id"]
+            .as_str()
+            .is_some_and(|r| r.starts_with("run-")),
+        "{meta}"
+    );
+    assert_eq!(
+        meta["settings_fingerprint"].as_str().map(str::len),
+        Some(16),
+        "{meta}"
+    );
+    // wall_seconds counts from the start; generation_seconds is each generation's own.
+    let raw: Vec<serde_json::Value> = std::fs::read_to_string(one.join("generations.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let own: f64 = raw
+        .iter()
+        .map(|l| l["generation_seconds"].as_f64().unwrap())
+        .sum();
+    let total = raw.last().unwrap()["wall_seconds"].as_f64().unwrap();
+    assert!((own - total).abs() < 0.01, "{own} vs {total}");
     assert!(
         (error - best).abs() <= 1e-9 * best,
         "eval {error} vs run {best}"

@@ -56,6 +56,7 @@ pub fn generations_without_time(dir: &Path) -> Vec<serde_json::Value> {
                 serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"));
             assert!(value["wall_seconds"].as_f64().unwrap() >= 0.0, "{line}");
             value.as_object_mut().unwrap().remove("wall_seconds");
+            value.as_object_mut().unwrap().remove("generation_seconds");
             value
         })
         .collect()

@@ -152,6 +152,24 @@ impl TaskReport for ServoReport {
         Ok(fields)
     }
 
+    fn champion_meta(&self, champion_fields: &JsonMap) -> JsonMap {
+        let mut meta = JsonMap::new();
+        let (fitted, heldout) = (self.fitted.set(), self.heldout.set());
+        meta.insert("fitted_on".into(), fitted.name().into());
+        meta.insert("held_out".into(), heldout.name().into());
+        let mut errors = JsonMap::new();
+        for (set, key) in [
+            (fitted, "champion_error"),
+            (heldout, "champion_heldout_error"),
+        ] {
+            if let Some(error) = champion_fields.get(key) {
+                errors.insert(set.name().into(), error.clone());
+            }
+        }
+        meta.insert("error".into(), errors.into());
+        meta
+    }
+
     fn trace_point(&self, genome: &Genome) -> Result<JsonMap, TaskError> {
         let (error, heldout) = self.errors(genome)?;
         let mut fields = JsonMap::new();

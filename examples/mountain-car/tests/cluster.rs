@@ -52,6 +52,7 @@ fn last_line(out: &Path) -> serde_json::Value {
     let log = std::fs::read_to_string(out.join("generations.jsonl")).unwrap();
     let mut line: serde_json::Value = serde_json::from_str(log.lines().last().unwrap()).unwrap();
     line.as_object_mut().unwrap().remove("wall_seconds");
+    line.as_object_mut().unwrap().remove("generation_seconds");
     line
 }
 

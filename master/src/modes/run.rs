@@ -566,6 +566,7 @@ fn finish(
     let end = reporter.task_report().run_end(config, summary)?;
     let mut files: Vec<String> = ["config.toml", "generations.jsonl", "champion.json"]
         .into_iter()
+        .chain([crate::outputs::reporter::CHAMPION_META_FILE])
         .chain([checkpoint::FILE_NAME])
         .map(String::from)
         .collect();

@@ -179,6 +179,42 @@ impl FileReporter {
             .map_err(|e| report_error(&path, e))
     }
 
+    /// `champion.meta.json`: what a reader of `champion.json` needs to know of it.
+    fn champion_meta(
+        &self,
+        report: &GenerationReport,
+        champion: &Individual,
+        champion_fields: &serde_json::Value,
+    ) -> Result<serde_json::Value, ReportError> {
+        let config = self
+            .config
+            .as_ref()
+            .ok_or_else(|| ReportError("a generation before the run started".into()))?;
+        let fields = champion_fields.as_object().cloned().unwrap_or_default();
+        let settings_fingerprint = eant_common::task::Fingerprint::default()
+            .str(&config.to_toml())
+            .hex();
+        let mut meta = serde_json::json!({
+            "format": "eant-champion-meta/1",
+            "run_id": self.run_id,
+            "task": config.task,
+            "seed": config.seed,
+            "generation": report.generation,
+            "champion_id": champion.id,
+            "found_in_generation": champion.generation,
+            "objective": champion.error,
+            "neurons": champion.genome.neuron_count(),
+            "weights": champion.genome.weight_count(),
+            "task_fingerprint": self.task_fingerprint,
+            "settings_fingerprint": settings_fingerprint,
+            "settings": "config.toml",
+        });
+        for (key, value) in self.report.champion_meta(&fields) {
+            meta[key] = value;
+        }
+        Ok(meta)
+    }
+
     pub(crate) fn clear_progress(&self) {
         self.progress.clear();
     }
@@ -188,6 +224,9 @@ impl FileReporter {
         self.progress = ProgressDisplay::new(self.run_id.clone(), every);
     }
 }
+
+/// What is known of `champion.json`: its errors, generation, seed, run and settings.
+pub const CHAMPION_META_FILE: &str = "champion.meta.json";
 
 /// The traced runs' best so far (`trace_runs`), a line per point.
 pub const TRACE_FILE: &str = "trace.jsonl";
@@ -248,6 +287,7 @@ impl Reporter for FileReporter {
         self.clear_progress();
         self.progress.generation_begins();
         let wall_seconds = self.wall_offset + wall_seconds;
+        let generation_seconds = wall_seconds - self.wall_seconds;
         self.wall_seconds = wall_seconds;
         let mut line = serde_json::to_value(report).map_err(|e| ReportError(e.to_string()))?;
         let fields = self
@@ -259,7 +299,11 @@ impl Reporter for FileReporter {
             line[key] = value;
         }
         self.write_traces(report)?;
-        line["wall_seconds"] = serde_json::json!((wall_seconds * 1000.0).round() / 1000.0);
+        // wall_seconds counts from the run's start (over resumes); generation_seconds is
+        // this generation's own.
+        let millis = |seconds: f64| serde_json::json!((seconds * 1000.0).round() / 1000.0);
+        line["wall_seconds"] = millis(wall_seconds);
+        line["generation_seconds"] = millis(generation_seconds);
         let path = self.dir.join("generations.jsonl");
         writeln!(self.generations, "{line}")
             .and_then(|()| self.generations.flush())
@@ -268,6 +312,10 @@ impl Reporter for FileReporter {
         let champion_path = self.dir.join("champion.json");
         write_atomically(&champion_path, &champion.genome.to_json())
             .map_err(|e| report_error(&champion_path, e))?;
+        let meta = self.champion_meta(report, champion, &champion_fields)?;
+        let meta_path = self.dir.join(CHAMPION_META_FILE);
+        write_atomically(&meta_path, &format!("{meta:#}\n"))
+            .map_err(|e| report_error(&meta_path, e))?;
         tracing::info!(
             run_id = self.run_id,
             generation = report.generation,
@@ -283,6 +331,7 @@ impl Reporter for FileReporter {
             champion = %champion_fields,
             solved = report.solved,
             wall_seconds,
+            generation_seconds,
             "generation finished"
         );
         Ok(())
