@@ -65,7 +65,7 @@ impl Strategy {
 
 /// Which structural mutation operators are on. The paper's runs: new sub-networks and
 /// forward connections; recurrent connections and crossover off.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, documented::DocumentedFields)]
 #[serde(deny_unknown_fields, default)]
 pub struct MutationOperators {
     /// Insert a new hidden neuron fed by a random subset of the inputs.
@@ -96,7 +96,7 @@ impl Default for MutationOperators {
 }
 
 /// CMA-ES exploitation (every other CMA-ES parameter is Hansen's default).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, documented::DocumentedFields)]
 #[serde(deny_unknown_fields, default)]
 pub struct CmaesConfig {
     /// Initial step size σ₀ around the individual's current weights. The servo task
@@ -167,7 +167,7 @@ impl CmaesConfig {
 }
 
 /// The original EANT exploitation: a self-adaptive (μ,λ) evolution strategy.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, documented::DocumentedFields)]
 #[serde(deny_unknown_fields, default)]
 pub struct EsConfig {
     /// Initial step size of every weight.
@@ -204,7 +204,7 @@ impl EsConfig {
 }
 
 /// Everything an EANT run depends on; with the seed, it fixes the run bit for bit.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, documented::DocumentedFields)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
     /// The fitness task, by its registered name; absent keys take this task's preset

@@ -39,6 +39,10 @@ pub trait TaskDefinition: Send + Sync + 'static {
     fn settings_version(&self) -> u32 {
         1
     }
+    /// What setting `key` of `Settings` means, in a sentence, for `config --defaults`.
+    fn setting_doc(&self, _key: &str) -> Option<&'static str> {
+        None
+    }
     /// The engine settings this task starts from, where they differ from the paper's
     /// (the keys a config file leaves out take these values).
     fn preset(&self, _config: &mut RunConfig) {}
@@ -191,6 +195,8 @@ pub trait Registration: Send + Sync {
     /// The version of the task's settings as the wire carries them; a worker refuses a
     /// master whose version differs.
     fn settings_version(&self) -> u32;
+    /// What one of the task's settings means, in a sentence.
+    fn setting_doc(&self, key: &str) -> Option<&'static str>;
     /// The config with this task's preset and default settings.
     fn preset_config(&self) -> RunConfig;
     /// Reads the config's section as the settings, refusing unknown keys and what the
@@ -237,6 +243,10 @@ impl<T: TaskDefinition> Registration for T {
 
     fn section(&self) -> &'static str {
         TaskDefinition::section(self)
+    }
+
+    fn setting_doc(&self, key: &str) -> Option<&'static str> {
+        TaskDefinition::setting_doc(self, key)
     }
 
     fn settings_version(&self) -> u32 {

@@ -80,8 +80,10 @@ enum Command {
         /// The master's URL, e.g. http://127.0.0.1:50051.
         #[arg(long)]
         master: String,
+        /// The master's shared token, if it requires one.
         #[arg(long, env = "EANT_TOKEN", hide_env_values = true)]
         token: Option<String>,
+        /// A file holding the master's shared token.
         #[arg(long)]
         token_file: Option<PathBuf>,
         /// The CA certificate (PEM) that signed the master's; needed for an https:// master.
@@ -153,6 +155,16 @@ enum Command {
         #[arg(long = "budget")]
         budgets: Vec<u64>,
     },
+    /// Print the settings of a run: every key with its default and a one-line meaning,
+    /// as a TOML file `run --config` accepts.
+    Config {
+        /// Print the defaults (the task's preset over the paper's settings).
+        #[arg(long, required = true)]
+        defaults: bool,
+        /// The task whose settings to print.
+        #[arg(long, default_value = "servo3")]
+        task: String,
+    },
     /// Genome tools: make the minimal genome, or check and describe a genome file.
     #[command(subcommand)]
     Genome(GenomeCommand),
@@ -162,13 +174,18 @@ enum Command {
 enum GenomeCommand {
     /// Print the minimal genome (one linear output neuron per output, fed by every input).
     Minimal {
+        /// Network inputs (the servo task: 10).
         #[arg(long, default_value_t = 10)]
         inputs: usize,
+        /// Network outputs (the servo task: 3).
         #[arg(long, default_value_t = 3)]
         outputs: usize,
     },
     /// Validate a genome file and print its size.
-    Check { file: PathBuf },
+    Check {
+        /// The genome file (JSON, format eant-genome/1).
+        file: PathBuf,
+    },
 }
 
 fn init_logging(format: LogFormat) {
@@ -196,7 +213,7 @@ fn with_tasks(command: clap::Command, registry: &Registry) -> clap::Command {
                 .map(|t| PossibleValue::new(t.name()).help(t.about())),
         )
     };
-    ["run", "seeds", "eval"]
+    ["run", "seeds", "eval", "config"]
         .into_iter()
         .fold(command, |command, name| {
             command.mut_subcommand(name, |sub| {
@@ -274,6 +291,9 @@ fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {
         } => table::table(&registry, &runs, &generations, &budgets)?,
         Command::Baseline { set, json } => tools::baseline(set.warned(), json)?,
         Command::Eval(args) => tools::eval(&registry, &args)?,
+        Command::Config { defaults: _, task } => {
+            print!("{}", tools::defaults::defaults(&registry, &task)?)
+        }
         Command::Seeds(args) => {
             seeds::seeds(&registry, &args)?;
         }
@@ -299,4 +319,29 @@ fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {
         }
     }
     Ok(run::RunEnd::Finished)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every option and argument of every command says what it does.
+    fn undocumented(command: &clap::Command, path: &str, out: &mut Vec<String>) {
+        for arg in command.get_arguments() {
+            let id = arg.get_id().as_str();
+            if id != "help" && id != "version" && arg.get_help().is_none() {
+                out.push(format!("{path} {id}"));
+            }
+        }
+        for sub in command.get_subcommands() {
+            undocumented(sub, &format!("{path} {}", sub.get_name()), out);
+        }
+    }
+
+    #[test]
+    fn every_option_has_help() {
+        let mut missing = Vec::new();
+        undocumented(&Cli::command(), "eant-master", &mut missing);
+        assert!(missing.is_empty(), "without help: {missing:?}");
+    }
 }

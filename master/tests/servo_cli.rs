@@ -120,3 +120,27 @@ fn eval_refuses_bad_input_with_one_line() {
         assert!(err.contains(expected), "{}: {err}", file.display());
     }
 }
+
+#[test]
+fn config_defaults_prints_every_key_as_a_config_a_run_accepts() {
+    let out = master(&["config", "--defaults"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("max_population = 20  # "), "{text}");
+    assert!(text.contains("[servo]\nfitness_margin = 0.0  # "), "{text}");
+    let file = scratch("defaults.toml", &text);
+    let check = master(&[
+        "eval",
+        "--config",
+        file.to_str().unwrap(),
+        "--json",
+        "/dev/null",
+    ]);
+    let said = String::from_utf8_lossy(&check.stderr);
+    // The file is read as settings; only the genome path (/dev/null) is wrong.
+    assert!(!said.contains("defaults.toml"), "{said}");
+}

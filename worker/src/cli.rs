@@ -213,6 +213,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn every_option_has_help() {
+        let command = Args::command();
+        let missing: Vec<&str> = command
+            .get_arguments()
+            .filter(|a| a.get_help().is_none())
+            .map(|a| a.get_id().as_str())
+            .filter(|id| !["help", "version"].contains(id))
+            .collect();
+        assert!(missing.is_empty(), "without help: {missing:?}");
+    }
+
+    #[test]
     fn each_cause_is_said_once() {
         #[derive(Debug, thiserror::Error)]
         #[error("not valid: {0}")]

@@ -44,6 +44,11 @@ impl TaskDefinition for PoleDefinition {
         "pole"
     }
 
+    fn setting_doc(&self, key: &str) -> Option<&'static str> {
+        use documented::DocumentedFields;
+        super::PoleSettings::get_field_docs(key).ok()
+    }
+
     /// Tanh outputs (F = 10·y, Shark's mapping) and budgets sized for the fast solutions
     /// (EXPERIMENTS.md), with recurrent jumpers on for DPNV, which needs memory.
     fn preset(&self, config: &mut RunConfig) {

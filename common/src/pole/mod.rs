@@ -68,7 +68,9 @@ impl PoleKind {
 }
 
 /// The switches of docs/pole.md, sections 7, 8.5 and 10.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, documented::DocumentedFields,
+)]
 #[serde(deny_unknown_fields, default)]
 pub struct PoleSettings {
     /// Coulomb friction on the cart (Shark and the printed equations); off: the NEAT

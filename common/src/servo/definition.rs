@@ -18,7 +18,7 @@ use crate::task::{Task, TaskError};
 pub const TASK_NAME: &str = "servo3";
 
 /// The `[servo]` section of a run config.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, documented::DocumentedFields)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServoSettings {
     /// The poses the fitness sums over: `paper937` (the paper's 937) or `extra2000` (the
@@ -65,6 +65,11 @@ impl TaskDefinition for ServoDefinition {
     /// version 1 cannot read.
     fn settings_version(&self) -> u32 {
         2
+    }
+
+    fn setting_doc(&self, key: &str) -> Option<&'static str> {
+        use documented::DocumentedFields;
+        ServoSettings::get_field_docs(key).ok()
     }
 
     fn about(&self) -> &'static str {

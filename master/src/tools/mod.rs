@@ -2,6 +2,7 @@
 //! task and the genome helpers (here), the figures (`plot`), the results table (`table`)
 //! and a running master's state (`status`).
 
+pub mod defaults;
 pub mod plot;
 pub mod status;
 pub mod table;
