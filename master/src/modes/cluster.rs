@@ -95,6 +95,24 @@ pub struct Cluster {
 }
 
 impl Cluster {
+    /// A resumed run's status, until its first generation here: the checkpoint's last
+    /// finished generation (its line of generations.jsonl).
+    pub fn resumed_from(&self, last_line: &serde_json::Value) {
+        let number = |key: &str| last_line[key].as_f64();
+        if let (Some(generation), Some(best_error), Some(median_error)) = (
+            last_line["generation"].as_u64(),
+            number("best_error"),
+            number("median_error"),
+        ) {
+            self.hub.set_summary(Summary {
+                generation: generation as u32,
+                best_error,
+                median_error,
+                population: last_line["population"].as_u64().unwrap_or(0) as u32,
+            });
+        }
+    }
+
     /// Starts serving `task` (described to workers by `spec`) on the options' address.
     pub async fn start(
         task: Arc<dyn Task>,

@@ -370,7 +370,11 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
             stop: stop.clone(),
         };
         let spec = eant_proto::convert::task_spec(&wire);
-        Some(Listening::start(Arc::clone(&task), spec, options)?)
+        let listening = Listening::start(Arc::clone(&task), spec, options)?;
+        if let Some(last) = saved.as_ref().and_then(|s| s.history.last()) {
+            listening.cluster.resumed_from(last);
+        }
+        Some(listening)
     };
     let mut reporter = match &saved {
         Some(saved) => FileReporter::resume(out, saved, report)?,
@@ -428,8 +432,9 @@ fn stopped(
         Ok(RunFolder::Resumable { generations }) => {
             let _ = draw_figure(registry, out, run_id, reporter);
             format!(
-                "{generations} generations are finished and checkpointed; continue the run with: \
-                 {program} run --resume {}",
+                "{generations} generation{} finished and checkpointed; continue the run \
+                 with: {program} run --resume {}",
+                if generations == 1 { " is" } else { "s are" },
                 out.display()
             )
         }

@@ -147,25 +147,26 @@ impl ProgressDisplay {
     }
 
     fn draw(&self, generation: u32, progress: &Progress, rates: &Rates) {
+        let message = format!("{} · {:.0} evals/s", progress.unit, rates.evals_per_second);
         let mut active = active_bar();
         let bar = active.get_or_insert_with(|| {
             let bar = ProgressBar::with_draw_target(
                 Some(progress.total as u64),
                 ProgressDrawTarget::stderr(),
             );
-            let style =
-                ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} · ETA {eta}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar())
-                    .progress_chars("#> ");
+            let style = ProgressStyle::with_template(
+                "{prefix} [{bar:30}] {pos}/{len} {msg} · {elapsed} · ETA {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("#> ");
             bar.set_style(style);
+            bar.set_message(message.clone());
+            bar.set_prefix(format!("generation {generation}"));
+            // Ticks between updates, so that elapsed and ETA move.
             bar.enable_steady_tick(Duration::from_millis(500));
             bar
         });
-        bar.set_prefix(format!("generation {generation}"));
-        bar.set_message(format!(
-            "{} · {:.0} evals/s",
-            progress.unit, rates.evals_per_second
-        ));
+        bar.set_message(message);
         bar.set_length(progress.total as u64);
         bar.set_position(progress.ended as u64);
     }

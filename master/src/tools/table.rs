@@ -9,7 +9,7 @@
 //! `summary.json`), the champion's steps (dpnv: its Gruau fitness), and DPNV's success
 //! tests and generalisation. A table of servo3 and pole runs together is refused.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::outputs::rundir::{RunLog, RunTask, SUPPORTED_TASKS};
 use anyhow::{Context, Result, bail};
@@ -197,21 +197,7 @@ pub fn read_rows(run: &RunLog, generations: &[u32], budgets: &[u64]) -> Result<V
             })
             .collect();
     }
-    if generations.is_empty() {
-        return match rows.pop() {
-            Some(last) => Ok(vec![last]),
-            None => bail!("{} has no finished generation", run.log_path.display()),
-        };
-    }
-    generations
-        .iter()
-        .map(|&g| {
-            rows.iter()
-                .find(|r| r.generation == g)
-                .cloned()
-                .with_context(|| format!("{} has no generation {g}", run.log_path.display()))
-        })
-        .collect()
+    at_generations(rows, generations, |r| r.generation, &run.log_path)
 }
 
 /// One generation of one pole run, as its generations.jsonl line says, or the run at an
@@ -375,21 +361,7 @@ pub fn pole_rows(run: &RunLog, generations: &[u32], budgets: &[u64]) -> Result<V
             })
             .collect();
     }
-    if generations.is_empty() {
-        return match rows.pop() {
-            Some(last) => Ok(vec![last]),
-            None => bail!("{} has no finished generation", run.log_path.display()),
-        };
-    }
-    generations
-        .iter()
-        .map(|&g| {
-            rows.iter()
-                .find(|r| r.generation == g)
-                .cloned()
-                .with_context(|| format!("{} has no generation {g}", run.log_path.display()))
-        })
-        .collect()
+    at_generations(rows, generations, |r| r.generation, &run.log_path)
 }
 
 /// Prints the header and every run's rows: a servo3 table, or a pole one.
@@ -447,6 +419,31 @@ pub fn table(
     }
     println!("{text}");
     Ok(())
+}
+
+/// The rows of the `--at` generations, or the last one without any; an error names a
+/// generation the log lacks.
+fn at_generations<R: Clone>(
+    mut rows: Vec<R>,
+    generations: &[u32],
+    generation_of: impl Fn(&R) -> u32,
+    log: &Path,
+) -> Result<Vec<R>> {
+    if generations.is_empty() {
+        return match rows.pop() {
+            Some(last) => Ok(vec![last]),
+            None => bail!("{} has no finished generation", log.display()),
+        };
+    }
+    generations
+        .iter()
+        .map(|&g| {
+            rows.iter()
+                .find(|r| generation_of(r) == g)
+                .cloned()
+                .with_context(|| format!("{} has no generation {g}", log.display()))
+        })
+        .collect()
 }
 
 #[cfg(test)]
