@@ -449,6 +449,14 @@ pub(super) fn validate(
     Ok(layout)
 }
 
+/// "an" before a vowel, "a" before anything else: "an input gene", "a bias gene".
+fn article(word: &str) -> &'static str {
+    match word.chars().next() {
+        Some('a' | 'e' | 'i' | 'o' | 'u') => "an",
+        _ => "a",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -651,13 +659,5 @@ mod tests {
         let mut g = Genome::minimal(2, 1).unwrap();
         let err = g.set_weights(&[1.0, 2.0, 3.0]).unwrap_err();
         assert_violation(&err, Rule::WeightCount, None);
-    }
-}
-
-/// "an" before a vowel, "a" before anything else: "an input gene", "a bias gene".
-fn article(word: &str) -> &'static str {
-    match word.chars().next() {
-        Some('a' | 'e' | 'i' | 'o' | 'u') => "an",
-        _ => "a",
     }
 }
