@@ -327,7 +327,9 @@ impl ServoTask {
 fn fingerprint(set: PoseSet, margin: f64, starts: &[StartPose]) -> String {
     let mut h = Fingerprint::default();
     // A fixed label of the task's definition: changing it changes every fingerprint.
-    h.str("eant servo vs_spec v1").str(set.name());
+    // The set by the name it had when this hash was defined (`test`, `train`): the
+    // poses did not change with the names, so neither does the task's fingerprint.
+    h.str("eant servo vs_spec v1").str(set.deprecated_name());
     // The maths the fitness is computed with: a worker built with other bits is another task.
     h.u64(crate::detmath::fingerprint());
     // Only a margin is hashed, so the spec's task keeps its fingerprint.
