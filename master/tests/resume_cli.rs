@@ -330,6 +330,25 @@ fn continue_starts_a_run_resumes_it_after_a_kill_and_never_replaces_results() {
     assert!(String::from_utf8_lossy(&both.stderr).contains("cannot be used with"));
 }
 
+/// Resumes `dir` with `extra` and checks it ends as `reference`: its generations and
+/// its champion.
+fn resumed_to(dir: &Path, extra: &[&str], reference: &Path) {
+    let resumed = resume(dir, extra);
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert_eq!(
+        generations_without_time(dir),
+        generations_without_time(reference)
+    );
+    assert_eq!(
+        files(dir)["champion.json"],
+        files(reference)["champion.json"]
+    );
+}
+
 /// Ctrl-C ends a run after its runs in progress, with its figure so far, exit status 130
 /// and the command that continues it; a finished run continues to more generations, bit
 /// for bit as if they had been asked for from the start.
@@ -350,20 +369,7 @@ fn a_stopped_run_says_how_to_resume_and_a_finished_one_continues_further() {
     );
     assert_eq!(run.exit_status().code(), Some(130));
     assert!(out.join("fitness.svg").exists(), "the figure so far");
-    let resumed = resume(&out, &["--in-process"]);
-    assert!(
-        resumed.status.success(),
-        "{}",
-        String::from_utf8_lossy(&resumed.stderr)
-    );
-    assert_eq!(
-        generations_without_time(&out),
-        generations_without_time(&reference)
-    );
-    assert_eq!(
-        files(&out)["champion.json"],
-        files(&reference)["champion.json"]
-    );
+    resumed_to(&out, &["--in-process"], &reference);
 
     let short = run_to_end(
         "stop-short",
@@ -381,19 +387,6 @@ fn a_stopped_run_says_how_to_resume_and_a_finished_one_continues_further() {
         !refused.status.success() && said.contains("has finished 2 generations already"),
         "{said}"
     );
-    let longer = resume(&short, &["--in-process", "--generations", "4"]);
-    assert!(
-        longer.status.success(),
-        "{}",
-        String::from_utf8_lossy(&longer.stderr)
-    );
-    assert_eq!(
-        generations_without_time(&short),
-        generations_without_time(&reference)
-    );
-    assert_eq!(
-        files(&short)["champion.json"],
-        files(&reference)["champion.json"]
-    );
+    resumed_to(&short, &["--in-process", "--generations", "4"], &reference);
     assert_eq!(checkpoint_state(&short), checkpoint_state(&reference));
 }

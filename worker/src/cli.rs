@@ -194,9 +194,14 @@ pub fn main(registry: Registry) -> ExitCode {
 /// source in its own words (`not valid JSON: EOF while parsing …`) is not followed by
 /// the same words again.
 pub fn error_text(err: &anyhow::Error) -> String {
+    each_cause_once(err.chain().map(|cause| cause.to_string()))
+}
+
+/// Causes joined by ": ", each left out where the text so far already says it (layers
+/// often repeat their source's words).
+pub(crate) fn each_cause_once(causes: impl Iterator<Item = String>) -> String {
     let mut text = String::new();
-    for cause in err.chain() {
-        let said = cause.to_string();
+    for said in causes {
         if text.contains(&said) {
             continue;
         }

@@ -202,18 +202,8 @@ fn is_tls_failure(err: &(dyn std::error::Error + 'static)) -> bool {
 }
 
 fn error_chain(err: &(dyn std::error::Error + 'static)) -> String {
-    let mut text = err.to_string();
-    let mut source = err.source();
-    while let Some(err) = source {
-        // Layers often repeat their source's words; say them once.
-        let said = err.to_string();
-        if !text.contains(&said) {
-            text.push_str(": ");
-            text.push_str(&said);
-        }
-        source = err.source();
-    }
-    text
+    let causes = std::iter::successors(Some(err), |e| e.source()).map(|e| e.to_string());
+    cli::each_cause_once(causes)
 }
 
 type Client = CoordinatorClient<InterceptedService<Channel, Bearer>>;
