@@ -74,7 +74,7 @@ enum Command {
     /// Run EANT on a task: by default on an embedded cluster (this master and one worker
     /// per core, over gRPC on loopback, which other workers may join), or with
     /// --in-process on this process's threads alone.
-    Run(run::RunArgs),
+    Run(Box<run::RunArgs>),
     /// Ask a running master for its state: generation, population, workers, queue.
     Status {
         /// The master's URL, e.g. http://127.0.0.1:50051.
@@ -168,6 +168,19 @@ enum Command {
     /// Genome tools: make the minimal genome, or check and describe a genome file.
     #[command(subcommand)]
     Genome(GenomeCommand),
+    /// Draw a genome's network: inputs, hidden and output neurons in layers, forward
+    /// and recurrent jumpers styled apart, each weight's sign (colour) and size (width).
+    /// Without --svg or --dot, the layers and connections as text.
+    Show {
+        /// The genome file (JSON, format eant-genome/1), e.g. a run's champion.json.
+        file: PathBuf,
+        /// Write the drawing as SVG to this file (- for standard output).
+        #[arg(long)]
+        svg: Option<PathBuf>,
+        /// Write the drawing as Graphviz DOT to this file (- for standard output).
+        #[arg(long)]
+        dot: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -299,6 +312,19 @@ fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {
         }
         Command::Genome(GenomeCommand::Minimal { inputs, outputs }) => {
             print!("{}", Genome::minimal(inputs, outputs)?.to_json());
+        }
+        Command::Show { file, svg, dot } => {
+            let genome = tools::load_genome(&file)?;
+            let drawing = tools::draw::Drawing::of(&genome);
+            if svg.is_none() && dot.is_none() {
+                print!("{}: {}", file.display(), drawing.summary());
+            }
+            for (path, text) in [(svg, drawing.svg()), (dot, drawing.dot())]
+                .into_iter()
+                .filter_map(|(path, text)| Some((path?, text)))
+            {
+                tools::write_output(&path, &text)?;
+            }
         }
         Command::Genome(GenomeCommand::Check { file }) => {
             let genome = tools::load_genome(&file)?;

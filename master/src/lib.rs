@@ -16,6 +16,7 @@
 
 pub mod cli;
 pub mod coordinator;
+pub mod dashboard;
 pub mod modes;
 pub mod outputs;
 pub mod tools;

@@ -1,10 +1,11 @@
 //! Integration tests live in `tests/`; this library holds their shared helpers: the
 //! workspace's built binaries, scratch files, (`cluster`) real master and worker
-//! processes on loopback, (`netns`) hosts of a private network in namespaces, and
+//! processes on loopback, (`http`) a plain HTTP client, (`netns`) hosts of a private network in namespaces, and
 //! (`chaos`) the fault-injection driver with its binary.
 
 pub mod chaos;
 pub mod cluster;
+pub mod http;
 pub mod netns;
 
 use std::path::{Path, PathBuf};

@@ -15,6 +15,7 @@ use tokio::sync::Notify;
 use tonic::Status;
 
 use crate::coordinator::scheduler::{Requeued, Scheduler};
+use crate::dashboard::metrics::Metrics;
 
 /// How the master treats its workers.
 #[derive(Clone, Debug)]
@@ -53,7 +54,23 @@ pub(crate) struct WorkerInfo {
     pub(crate) slots: u32,
     pub(crate) jobs_done: u64,
     pub(crate) last_seen: Instant,
+    /// Where it connects from.
+    pub(crate) peer: String,
+    /// A worker of this name was lost before and has registered again.
+    pub(crate) rejoined: bool,
 }
+
+/// A worker dropped after two lease periods of silence.
+#[derive(Clone, Debug)]
+pub(crate) struct LostWorker {
+    pub(crate) id: u64,
+    pub(crate) name: String,
+    pub(crate) peer: String,
+    pub(crate) at: Instant,
+}
+
+/// Lost workers kept for the dashboard, the latest last.
+const LOST_WORKERS_KEPT: usize = 64;
 
 /// The population figures `Status` reports, of the last finished generation.
 #[derive(Clone, Debug, Default)]
@@ -78,6 +95,8 @@ pub(crate) struct HubState {
     /// The generation last started, and how many had finished before it.
     pub(crate) started: Option<(u32, u32)>,
     pub(crate) finished: bool,
+    /// The latest lost workers, at most `LOST_WORKERS_KEPT`.
+    pub(crate) lost: Vec<LostWorker>,
 }
 
 /// Worker and job ids start at a value of this master process's own, so that a worker
@@ -108,6 +127,8 @@ pub struct Hub {
     pub(crate) jobs_ready: Notify,
     /// Woken when a job is done or given up (the generation loop waits on it).
     pub(crate) progress: Notify,
+    /// What `/metrics` exports of the cluster.
+    pub(crate) metrics: Arc<Metrics>,
 }
 
 impl Hub {
@@ -134,7 +155,9 @@ impl Hub {
                 summary: None,
                 started: None,
                 finished: false,
+                lost: Vec::new(),
             }),
+            metrics: Arc::new(Metrics::new()),
             settings,
             jobs_ready: Notify::new(),
             progress: Notify::new(),
@@ -152,6 +175,88 @@ impl Hub {
     /// The run's id, for logs and the workers.
     pub fn run_id(&self) -> &str {
         &self.run_id
+    }
+
+    /// The metrics the hub keeps up to date.
+    pub fn metrics(&self) -> Arc<Metrics> {
+        Arc::clone(&self.metrics)
+    }
+
+    /// Sets the gauges that are read off the state (workers, jobs by state); returns the
+    /// running generation's evaluations so far.
+    pub fn refresh_metrics(&self) -> u64 {
+        let state = self.lock();
+        let counts = state.scheduler.counts();
+        self.metrics.workers.set(state.workers.len() as i64);
+        self.metrics
+            .set_jobs(counts.waiting, counts.leased, counts.done, counts.given_up);
+        state.scheduler.fevals_done()
+    }
+
+    /// The workers, the lost ones and the queue, as the dashboard shows them.
+    pub fn dashboard(&self) -> serde_json::Value {
+        let state = self.lock();
+        let now = Instant::now();
+        let seconds = |d: Duration| (d.as_secs_f64() * 1000.0).round() / 1000.0;
+        let workers: Vec<serde_json::Value> = state
+            .workers
+            .iter()
+            .map(|(&id, w)| {
+                let leases: Vec<serde_json::Value> = state
+                    .scheduler
+                    .leases_of(id, now)
+                    .into_iter()
+                    .map(|l| {
+                        serde_json::json!({
+                            "job": l.job_id,
+                            "individual": l.individual,
+                            "attempt": l.attempt,
+                            "lease_left_seconds": seconds(l.remaining),
+                            "running_seconds": seconds(l.held),
+                        })
+                    })
+                    .collect();
+                serde_json::json!({
+                    "id": id,
+                    "name": w.name,
+                    "peer": w.peer,
+                    "slots": w.slots,
+                    "jobs_done": w.jobs_done,
+                    "jobs": leases,
+                    "last_heartbeat_seconds": seconds(now.duration_since(w.last_seen)),
+                    "state": if w.rejoined { "rejoined" } else { "active" },
+                })
+            })
+            .collect();
+        let lost: Vec<serde_json::Value> = state
+            .lost
+            .iter()
+            .map(|w| {
+                serde_json::json!({
+                    "id": w.id,
+                    "name": w.name,
+                    "peer": w.peer,
+                    "lost_seconds_ago": seconds(now.duration_since(w.at)),
+                })
+            })
+            .collect();
+        let counts = state.scheduler.counts();
+        let metrics = &self.metrics;
+        serde_json::json!({
+            "workers": workers,
+            "lost_workers": lost,
+            "queue": {
+                "waiting": counts.waiting,
+                "leased": counts.leased,
+                "done": counts.done,
+                "given_up": counts.given_up,
+                "requeued_total": metrics.requeued.get(),
+                "rejected_total": metrics.rejected.get(),
+                "given_up_total": metrics.given_up.get(),
+                "lease_expiries_total": metrics.lease_expiries.get(),
+            },
+            "generation_fevals": state.scheduler.fevals_done(),
+        })
     }
 
     /// Queues a generation's jobs.
@@ -243,10 +348,21 @@ impl Hub {
                 .map(|(&id, w)| (id, w.name.clone()))
                 .collect();
             for (id, _) in &lost {
-                state.workers.remove(id);
+                if let Some(worker) = state.workers.remove(id) {
+                    state.lost.push(LostWorker {
+                        id: *id,
+                        name: worker.name,
+                        peer: worker.peer,
+                        at: now,
+                    });
+                }
             }
+            let excess = state.lost.len().saturating_sub(LOST_WORKERS_KEPT);
+            state.lost.drain(..excess);
             (requeued, lost)
         };
+        self.metrics.lease_expiries.inc_by(requeued.len() as u64);
+        self.metrics.workers_lost.inc_by(lost.len() as u64);
         for (worker, name) in &lost {
             tracing::warn!(run_id = %self.run_id, worker, %name, "worker lost");
         }
@@ -259,6 +375,10 @@ impl Hub {
 
     pub(crate) fn log_requeued(&self, requeued: &[Requeued], why: &str) {
         for r in requeued {
+            match r.next_attempt {
+                Some(_) => self.metrics.requeued.inc(),
+                None => self.metrics.given_up.inc(),
+            };
             match r.next_attempt {
                 Some(attempt) => tracing::warn!(
                     run_id = %self.run_id, generation = r.generation, job = r.job_id,

@@ -25,6 +25,38 @@ struct Entry {
     job: ExploitJob,
     attempt: u32,
     state: State,
+    /// When it last entered the queue, and when it was last leased: for the metrics
+    /// only, no decision reads them.
+    queued_at: Instant,
+    leased_at: Option<Instant>,
+}
+
+/// The generation's jobs by state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct JobCounts {
+    /// Waiting for a worker.
+    pub waiting: usize,
+    /// Leased to a worker now.
+    pub leased: usize,
+    /// With accepted results.
+    pub done: usize,
+    /// Given up after their attempts.
+    pub given_up: usize,
+}
+
+/// A lease a worker holds, as the dashboard shows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LeaseView {
+    /// The job.
+    pub job_id: u64,
+    /// The individual it optimises.
+    pub individual: u64,
+    /// Its attempt.
+    pub attempt: u32,
+    /// Until the lease runs out without a renewal.
+    pub remaining: Duration,
+    /// Since the lease began.
+    pub held: Duration,
 }
 
 /// What became of a completion attempt.
@@ -127,6 +159,8 @@ impl Scheduler {
                     job,
                     attempt: 0,
                     state: State::Queued,
+                    queued_at: Instant::now(),
+                    leased_at: None,
                 },
             );
         }
@@ -144,6 +178,7 @@ impl Scheduler {
                 worker,
                 deadline: now + self.ttl,
             };
+            entry.leased_at = Some(now);
             self.leases.entry(worker).or_default().insert(id);
             leased.push((id, entry.attempt, entry.job.clone()));
         }
@@ -187,6 +222,7 @@ impl Scheduler {
         entry.attempt += 1;
         let next_attempt = if entry.attempt < self.max_attempts {
             entry.state = State::Queued;
+            entry.queued_at = Instant::now();
             self.queue.push_back(id);
             Some(entry.attempt)
         } else {
@@ -278,6 +314,56 @@ impl Scheduler {
     /// The number of jobs leased to `worker` now.
     pub fn running_for(&self, worker: u64) -> usize {
         self.leases.get(&worker).map_or(0, BTreeSet::len)
+    }
+
+    /// The generation's jobs by state.
+    pub fn counts(&self) -> JobCounts {
+        let given_up = self
+            .jobs
+            .values()
+            .filter(|e| matches!(e.state, State::Failed))
+            .count();
+        JobCounts {
+            waiting: self.queue.len(),
+            leased: self.running(),
+            done: self.ended - given_up,
+            given_up,
+        }
+    }
+
+    /// How long job `id` waited in the queue before its current lease, and how long it
+    /// has been leased, at `now`.
+    pub fn timing(&self, id: u64, now: Instant) -> Option<(Duration, Duration)> {
+        let entry = self.jobs.get(&id)?;
+        let leased = entry.leased_at?;
+        Some((
+            leased.saturating_duration_since(entry.queued_at),
+            now.saturating_duration_since(leased),
+        ))
+    }
+
+    /// The leases `worker` holds, at `now`.
+    pub fn leases_of(&self, worker: u64, now: Instant) -> Vec<LeaseView> {
+        self.leases
+            .get(&worker)
+            .into_iter()
+            .flatten()
+            .filter_map(|id| {
+                let entry = self.jobs.get(id)?;
+                let State::Leased { deadline, .. } = entry.state else {
+                    return None;
+                };
+                Some(LeaseView {
+                    job_id: *id,
+                    individual: entry.job.individual,
+                    attempt: entry.attempt,
+                    remaining: deadline.saturating_duration_since(now),
+                    held: entry
+                        .leased_at
+                        .map_or(Duration::ZERO, |at| now.saturating_duration_since(at)),
+                })
+            })
+            .collect()
     }
 
     /// Jobs of the generation that have their results or have exhausted their attempts,

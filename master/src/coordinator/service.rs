@@ -78,6 +78,7 @@ impl Coordinator for CoordinatorService {
         }
         let id = state.next_worker;
         state.next_worker += 1;
+        let rejoined = state.lost.iter().any(|w| w.name == r.worker_name);
         state.workers.insert(
             id,
             WorkerInfo {
@@ -85,6 +86,8 @@ impl Coordinator for CoordinatorService {
                 slots: r.slots,
                 jobs_done: 0,
                 last_seen: Instant::now(),
+                peer: peer.clone(),
+                rejoined,
             },
         );
         drop(state);
@@ -122,6 +125,12 @@ impl Coordinator for CoordinatorService {
                     .lease(r.worker_id, r.free_slots as usize, now);
                 if !leased.is_empty() || state.finished {
                     let finished = state.finished && leased.is_empty();
+                    for (job, _, _) in &leased {
+                        if let Some((waited, _)) = state.scheduler.timing(*job, now) {
+                            hub.metrics.dispatch_latency.observe(waited.as_secs_f64());
+                        }
+                    }
+                    hub.metrics.dispatched.inc_by(leased.len() as u64);
                     drop(state);
                     for (job, attempt, exploit) in &leased {
                         tracing::debug!(run_id = %hub.run_id, generation = exploit.generation, job, attempt,
@@ -214,6 +223,10 @@ impl Coordinator for CoordinatorService {
         }
         match verdict {
             Ok(results) => {
+                if let Some((_, running)) = state.scheduler.timing(r.job_id, Instant::now()) {
+                    hub.metrics.job_duration.observe(running.as_secs_f64());
+                }
+                hub.metrics.completed.inc();
                 state.scheduler.accept(r.job_id, results);
                 if let Some(w) = state.workers.get_mut(&r.worker_id) {
                     w.jobs_done += 1;
@@ -228,6 +241,7 @@ impl Coordinator for CoordinatorService {
                 }))
             }
             Err(reason) => {
+                hub.metrics.rejected.inc();
                 let requeued = state.scheduler.reject(r.job_id, r.worker_id);
                 drop(state);
                 tracing::warn!(run_id = %hub.run_id, generation = job.generation, job = r.job_id,

@@ -49,6 +49,9 @@ pub struct ClusterOptions {
     /// Ctrl-C or SIGTERM, once asked for: the run then ends after its last finished
     /// generation.
     pub stop: StopRequest,
+    /// A second, plaintext listener for the gRPC health service alone: probes that
+    /// cannot speak TLS (Kubernetes' grpc probe) reach a TLS master there.
+    pub health_listen: Option<SocketAddr>,
 }
 
 type ServerTask = JoinHandle<Result<(), tonic::transport::Error>>;
@@ -86,6 +89,7 @@ fn local_address(address: SocketAddr) -> SocketAddr {
 /// A master's servers, lease reaper and embedded workers, from `start` to `shutdown`.
 pub struct Cluster {
     hub: Arc<Hub>,
+    address: SocketAddr,
     options: ClusterOptions,
     health: tonic_health::server::HealthReporter,
     stop: tokio::sync::watch::Sender<bool>,
@@ -170,6 +174,21 @@ impl Cluster {
             None => Server::builder(),
         };
         let mut servers = vec![serve(public, listener)];
+        if let Some(health_address) = options.health_listen {
+            let health_listener = TcpListener::bind(health_address)
+                .await
+                .with_context(|| format!("cannot listen on {health_address} for health"))?;
+            let bound = health_listener.local_addr()?;
+            let mut stopped = stopped.clone();
+            servers.push(tokio::spawn(
+                Server::builder()
+                    .add_service(health_service.clone())
+                    .serve_with_incoming_shutdown(incoming(health_listener), async move {
+                        let _ = stopped.wait_for(|stop| *stop).await;
+                    }),
+            ));
+            tracing::info!(run_id = hub.run_id(), address = %bound, "plaintext health listening");
+        }
         let embedded_address = if options.tls.is_some() && options.embedded_workers > 0 {
             let internal = TcpListener::bind((Ipv4Addr::LOCALHOST, 0))
                 .await
@@ -210,6 +229,7 @@ impl Cluster {
             .collect();
         Ok(Cluster {
             hub,
+            address,
             options,
             health,
             stop,
@@ -217,6 +237,16 @@ impl Cluster {
             reaper,
             workers,
         })
+    }
+
+    /// The address the master listens on.
+    pub fn address(&self) -> SocketAddr {
+        self.address
+    }
+
+    /// The state the service shares with the generation loop, for the dashboard.
+    pub fn hub(&self) -> Arc<Hub> {
+        Arc::clone(&self.hub)
     }
 
     /// The runner of the generation loop: it blocks the calling thread (which must not be
@@ -228,25 +258,22 @@ impl Cluster {
         }
     }
 
-    /// Ends the run: workers learn it is over and leave, the servers drain. After an
-    /// interrupted run, embedded workers are not waited for (they may hold jobs).
-    pub async fn shutdown(self, interrupted: bool) -> Result<()> {
+    /// Ends the run: workers learn it is over and leave; the servers go on (status,
+    /// health) until [`Cluster::shutdown`]. After an interrupted run, embedded workers
+    /// are not waited for (they may hold jobs).
+    pub async fn end_run(&mut self, interrupted: bool) {
         let Cluster {
             hub,
             options,
             health,
-            stop,
-            servers,
-            reaper,
             workers,
             ..
         } = self;
         hub.finish();
-        for name in ["", "eant.v1.Coordinator"] {
-            health
-                .set_service_status(name, ServingStatus::NotServing)
-                .await;
-        }
+        health
+            .set_service_status("eant.v1.Coordinator", ServingStatus::NotServing)
+            .await;
+        let workers = std::mem::take(workers);
         if interrupted {
             hub.wait_for_workers_to_leave(options.hub.max_wait).await;
             workers.iter().for_each(JoinHandle::abort);
@@ -263,6 +290,20 @@ impl Cluster {
                 }
             }
         }
+    }
+
+    /// Stops serving: health says so, the servers drain.
+    pub async fn shutdown(self) -> Result<()> {
+        let Cluster {
+            health,
+            stop,
+            servers,
+            reaper,
+            ..
+        } = self;
+        health
+            .set_service_status("", ServingStatus::NotServing)
+            .await;
         reaper.abort();
         stop_servers(&stop, servers).await
     }

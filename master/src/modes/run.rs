@@ -15,6 +15,8 @@ use eant_common::explore::Exploration;
 use eant_common::registry::{Prepared, Registry, Source};
 use eant_common::task::Task;
 
+use crate::dashboard::metrics::Metrics;
+use crate::dashboard::{Dashboard, DashboardOptions, Phase, RunView};
 use crate::modes::stop::{StopRequest, StopSignal};
 use crate::outputs::checkpoint::{self, Checkpoint};
 use crate::outputs::reporter::FileReporter;
@@ -115,6 +117,20 @@ pub struct RunArgs {
     /// The private key (PEM) of --tls-cert.
     #[arg(long, requires = "tls_cert")]
     pub tls_key: Option<PathBuf>,
+    /// A plaintext gRPC health port beside a TLS --listen, for probes that cannot speak
+    /// TLS (Kubernetes' grpc probe); it serves health alone.
+    #[arg(long, value_parser = listen_address)]
+    pub health_listen: Option<std::net::SocketAddr>,
+    /// Serve the dashboard on this address: a live page of the run, /metrics
+    /// (Prometheus) and /healthz; e.g. 127.0.0.1:8080. Beyond loopback only with a
+    /// token, which the page then takes as ?token=TOKEN.
+    #[arg(long, value_parser = listen_address)]
+    pub http: Option<std::net::SocketAddr>,
+    /// After the run finishes, keep serving status, health and the dashboard until
+    /// SIGTERM or Ctrl-C (then exit 0), so that a service manager does not start a
+    /// finished run again.
+    #[arg(long)]
+    pub linger: bool,
 }
 
 fn non_negative_seconds(text: &str) -> Result<f64, String> {
@@ -348,11 +364,11 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
         None => run_id(&config),
     };
     let threads = threads_or_every_core(args.threads);
+    let dashboard_token = listen.token.clone();
     // The master listens before the run folder is touched: a run that cannot start (its
     // port in use, say) leaves nothing behind to refuse or resume.
-    let cluster = if args.in_process {
-        None
-    } else {
+    let mut serving = Serving::runtime(!args.in_process || args.http.is_some())?;
+    if !args.in_process {
         let options = crate::modes::cluster::ClusterOptions {
             run_id: run_id.clone(),
             listen: args.listen,
@@ -368,14 +384,14 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
             tls: listen.tls,
             registry: registry.clone(),
             stop: stop.clone(),
+            health_listen: args.health_listen,
         };
         let spec = eant_proto::convert::task_spec(&wire);
-        let listening = Listening::start(Arc::clone(&task), spec, options)?;
+        let cluster = serving.start_cluster(Arc::clone(&task), spec, options)?;
         if let Some(last) = saved.as_ref().and_then(|s| s.history.last()) {
-            listening.cluster.resumed_from(last);
+            cluster.resumed_from(last);
         }
-        Some(listening)
-    };
+    }
     let mut reporter = match &saved {
         Some(saved) => FileReporter::resume(out, saved, report)?,
         None => {
@@ -384,6 +400,34 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
         }
     };
     reporter.report_progress_every(std::time::Duration::from_secs_f64(args.progress_every));
+    if let Some(address) = args.http {
+        let description = serde_json::json!({
+            "run_id": run_id,
+            "task": config.task,
+            "seed": config.seed,
+            "strategy": config.strategy.name(),
+            "generations": config.generations,
+            "mode": if args.in_process { "in process" } else { "cluster" },
+            "master": serving.cluster.as_ref().map(|c| c.address().to_string()),
+            "out": std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf()).display().to_string(),
+            "files": ["config.toml", "generations.jsonl", "champion.json",
+                crate::outputs::reporter::CHAMPION_META_FILE, checkpoint::FILE_NAME],
+            "settings": config.to_toml(),
+        });
+        let champion = saved
+            .as_ref()
+            .and_then(|s| s.snapshot.population.first())
+            .map(|c| (&c.genome, c.id));
+        let url = serving.start_dashboard(
+            address,
+            dashboard_token,
+            description,
+            &mut reporter,
+            champion,
+        )?;
+        tracing::info!(run_id, url, "dashboard serving");
+        println!("dashboard: {url}");
+    }
     tracing::info!(
         run_id,
         out = %out.display(),
@@ -396,25 +440,30 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
         fingerprint = %task.fingerprint(),
         "run started"
     );
-    let driven = match cluster {
-        None => {
-            let mut pool = ThreadPool::new(task.as_ref(), threads).stopped_by(stop.flag());
-            drive(task.as_ref(), exploration, &mut pool, &mut reporter)
-        }
-        Some(cluster) => cluster.drive(task.as_ref(), exploration, &mut reporter)?,
-    };
-    match driven {
-        Ok(summary) => {
-            finish(registry, &config, out, &run_id, &summary, &reporter)?;
-            Ok(RunEnd::Finished)
-        }
+    let driven = serving.drive(task.as_ref(), exploration, threads, &stop, &mut reporter);
+    let interrupted = matches!(
+        driven,
+        Err(DriverError::Runner(RunnerError::Interrupted { .. }))
+    );
+    serving.end_run(interrupted);
+    let ended = match driven {
+        Ok(summary) => finish(registry, &config, out, &run_id, &summary, &reporter).map(|()| {
+            serving.set_phase(Phase::Finished);
+            if args.linger && stop.signal().is_none() {
+                serving.linger(&run_id, &stop);
+            }
+            RunEnd::Finished
+        }),
         Err(DriverError::Runner(RunnerError::Interrupted { generation })) => {
             let signal = stop.signal().unwrap_or(StopSignal::Interrupt);
+            serving.set_phase(Phase::Stopped);
             stopped(registry, out, &run_id, generation, signal, &reporter);
             Ok(RunEnd::Stopped(signal))
         }
         Err(err) => Err(err.into()),
-    }
+    };
+    serving.close()?;
+    ended
 }
 
 /// A stopped run's end: its figure so far, and how to continue it.
@@ -476,6 +525,15 @@ impl Listen {
                 args.listen
             );
         }
+        if let Some(http) = args.http
+            && !http.ip().is_loopback()
+            && token.is_none()
+        {
+            bail!(
+                "refusing to serve the dashboard on {http} without a token: bind a loopback \
+                 address, or give --token"
+            );
+        }
         if !args.listen.ip().is_loopback() && tls.is_none() {
             tracing::warn!(listen = %args.listen,
                 "no TLS: the token and the jobs cross the network in plaintext (see --tls-cert)");
@@ -484,49 +542,156 @@ impl Listen {
     }
 }
 
-/// A master that listens: its servers on a runtime of their own.
-struct Listening {
-    runtime: tokio::runtime::Runtime,
-    cluster: crate::modes::cluster::Cluster,
+/// What a run serves, on a runtime of its own: the cluster (unless in process) and the
+/// dashboard (with --http). An in-process run without a dashboard has neither.
+struct Serving {
+    runtime: Option<tokio::runtime::Runtime>,
+    cluster: Option<crate::modes::cluster::Cluster>,
+    dashboard: Option<Dashboard>,
+    view: Option<Arc<RunView>>,
 }
 
-impl Listening {
+impl Serving {
+    /// A runtime if anything is to be served.
+    fn runtime(needed: bool) -> Result<Self> {
+        let runtime = needed
+            .then(|| {
+                tokio::runtime::Builder::new_multi_thread()
+                    .enable_all()
+                    .build()
+                    .context("starting the runtime")
+            })
+            .transpose()?;
+        Ok(Serving {
+            runtime,
+            cluster: None,
+            dashboard: None,
+            view: None,
+        })
+    }
+
+    fn handle(&self) -> tokio::runtime::Handle {
+        self.runtime
+            .as_ref()
+            .expect("a runtime for what is served")
+            .handle()
+            .clone()
+    }
+
     /// Binds the master's address and starts its servers and embedded workers.
-    fn start(
+    fn start_cluster(
+        &mut self,
         task: Arc<dyn Task>,
         spec: eant_proto::v1::TaskSpec,
         options: crate::modes::cluster::ClusterOptions,
-    ) -> Result<Self> {
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .enable_all()
-            .build()
-            .context("starting the runtime")?;
-        let cluster =
-            runtime.block_on(crate::modes::cluster::Cluster::start(task, spec, options))?;
-        Ok(Listening { runtime, cluster })
+    ) -> Result<&crate::modes::cluster::Cluster> {
+        let cluster = self
+            .handle()
+            .block_on(crate::modes::cluster::Cluster::start(task, spec, options))?;
+        Ok(self.cluster.insert(cluster))
     }
 
-    /// The generation loop on this thread, its jobs through the cluster; then the
-    /// servers stop.
+    /// Serves the dashboard on `address`; returns its URL.
+    fn start_dashboard(
+        &mut self,
+        address: std::net::SocketAddr,
+        token: Option<String>,
+        description: serde_json::Value,
+        reporter: &mut FileReporter,
+        champion: Option<(&eant_common::genome::Genome, u64)>,
+    ) -> Result<String> {
+        let (metrics, hub) = match &self.cluster {
+            Some(cluster) => {
+                let hub = cluster.hub();
+                (hub.metrics(), Some(hub))
+            }
+            None => (Arc::new(Metrics::new()), None),
+        };
+        let view = RunView::new(description, metrics, hub);
+        reporter.observe(Arc::clone(&view), champion);
+        let options = DashboardOptions {
+            listen: address,
+            token,
+        };
+        let dashboard = self
+            .handle()
+            .block_on(Dashboard::start(options, Arc::clone(&view)))?;
+        let url = dashboard.url();
+        self.dashboard = Some(dashboard);
+        self.view = Some(view);
+        Ok(url)
+    }
+
+    /// The generation loop on this thread: its jobs through the cluster, or on a pool of
+    /// `threads` threads in process.
     fn drive(
-        mut self,
+        &mut self,
         task: &dyn Task,
         exploration: Exploration,
+        threads: usize,
+        stop: &StopRequest,
         reporter: &mut FileReporter,
-    ) -> Result<Result<RunSummary, DriverError>> {
-        let handle = self.runtime.handle().clone();
-        let summary = drive(
-            task,
-            exploration,
-            &mut self.cluster.runner(handle),
-            reporter,
+    ) -> Result<RunSummary, DriverError> {
+        match &mut self.cluster {
+            None => {
+                let mut pool = ThreadPool::new(task, threads).stopped_by(stop.flag());
+                drive(task, exploration, &mut pool, reporter)
+            }
+            Some(cluster) => {
+                let handle = self
+                    .runtime
+                    .as_ref()
+                    .expect("a cluster has a runtime")
+                    .handle()
+                    .clone();
+                drive(task, exploration, &mut cluster.runner(handle), reporter)
+            }
+        }
+    }
+
+    /// The workers learn that the run is over and leave.
+    fn end_run(&mut self, interrupted: bool) {
+        if let (Some(runtime), Some(cluster)) = (&self.runtime, &mut self.cluster) {
+            runtime.block_on(cluster.end_run(interrupted));
+        }
+    }
+
+    fn set_phase(&self, phase: Phase) {
+        if let Some(view) = &self.view {
+            view.set_phase(phase);
+        }
+    }
+
+    /// Serves status, health and the dashboard until a stop is asked for.
+    fn linger(&self, run_id: &str, stop: &StopRequest) {
+        let Some(runtime) = &self.runtime else {
+            tracing::info!(
+                run_id,
+                "--linger: nothing is served (in process, no --http)"
+            );
+            return;
+        };
+        self.set_phase(Phase::Lingering);
+        tracing::info!(
+            run_id,
+            "run finished; lingering: serving status, health and the dashboard until SIGTERM or Ctrl-C"
         );
-        let interrupted = matches!(
-            summary,
-            Err(DriverError::Runner(RunnerError::Interrupted { .. }))
-        );
-        self.runtime.block_on(self.cluster.shutdown(interrupted))?;
-        Ok(summary)
+        let signal = runtime.block_on(stop.asked());
+        tracing::info!(run_id, signal = signal.name(), "lingering ended");
+    }
+
+    /// Stops serving.
+    fn close(self) -> Result<()> {
+        let Some(runtime) = self.runtime else {
+            return Ok(());
+        };
+        if let Some(cluster) = self.cluster {
+            runtime.block_on(cluster.shutdown())?;
+        }
+        if let Some(dashboard) = self.dashboard {
+            runtime.block_on(dashboard.stop())?;
+        }
+        Ok(())
     }
 }
 

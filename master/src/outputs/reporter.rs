@@ -14,8 +14,10 @@ use eant_common::explore::{GenerationReport, Snapshot};
 use eant_common::registry::TaskReport;
 use eant_common::select::Individual;
 
+use crate::dashboard::RunView;
 use crate::outputs::checkpoint::{self, Checkpoint};
 use crate::outputs::progress::ProgressDisplay;
+use eant_common::genome::Genome;
 
 /// Writes a run's outputs to a directory, and its progress to the terminal and the log.
 pub struct FileReporter {
@@ -32,6 +34,8 @@ pub struct FileReporter {
     /// Seconds the run had spent before this process took it over (0 unless resumed).
     wall_offset: f64,
     wall_seconds: f64,
+    /// The dashboard's view of the run, if it is served.
+    view: Option<std::sync::Arc<RunView>>,
 }
 
 impl FileReporter {
@@ -129,7 +133,15 @@ impl FileReporter {
             history: Vec::new(),
             wall_offset: 0.0,
             wall_seconds: 0.0,
+            view: None,
         }
+    }
+
+    /// Keeps `view` up to date from now on, starting with the generations so far (of a
+    /// resumed run) and its champion.
+    pub fn observe(&mut self, view: std::sync::Arc<RunView>, champion: Option<(&Genome, u64)>) {
+        view.resumed(&self.history, champion);
+        self.view = Some(view);
     }
 
     /// The task's report, for the run's end.
@@ -276,6 +288,9 @@ impl Reporter for FileReporter {
 
     fn progress(&mut self, generation: u32, progress: &Progress) {
         self.progress.update(generation, progress);
+        if let Some(view) = &self.view {
+            view.progress(generation, progress);
+        }
     }
 
     fn generation(
@@ -308,6 +323,9 @@ impl Reporter for FileReporter {
         writeln!(self.generations, "{line}")
             .and_then(|()| self.generations.flush())
             .map_err(|e| report_error(&path, e))?;
+        if let Some(view) = &self.view {
+            view.generation(&line, &champion.genome, champion.id);
+        }
         self.history.push(line);
         let champion_path = self.dir.join("champion.json");
         write_atomically(&champion_path, &champion.genome.to_json())
@@ -353,6 +371,9 @@ impl Reporter for FileReporter {
         saved
             .save(&self.dir.join(checkpoint::FILE_NAME))
             .map_err(|e| ReportError(e.to_string()))?;
+        if let Some(view) = &self.view {
+            view.population(snapshot);
+        }
         tracing::debug!(
             run_id = self.run_id,
             generation = snapshot.generation,

@@ -1,8 +1,9 @@
 //! The offline tools: `eval` of a genome on any registered task, `baseline` on the servo
-//! task and the genome helpers (here), the figures (`plot`), the results table (`table`)
-//! and a running master's state (`status`).
+//! task and the genome helpers (here), the figures (`plot`), the results table (`table`),
+//! network drawings (`draw`) and a running master's state (`status`).
 
 pub mod defaults;
+pub mod draw;
 pub mod plot;
 pub mod status;
 pub mod table;
@@ -20,6 +21,15 @@ pub fn load_genome(path: &Path) -> Result<Genome> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     Genome::from_json(&text).with_context(|| format!("{}", path.display()))
+}
+
+/// Writes a tool's output to `path`, or to standard output for `-`.
+pub fn write_output(path: &Path, text: &str) -> Result<()> {
+    if path == Path::new("-") {
+        print!("{text}");
+        return Ok(());
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Prints each baseline controller's e on the servo task's `set` poses, as text or JSON.
