@@ -84,3 +84,72 @@ fn bad_genome_files_fail_with_one_clear_line() {
             .contains("cannot read /nonexistent/genome.json")
     );
 }
+
+/// `show` on the committed champions: an SVG with a node per input, bias and neuron and an
+/// edge per weight, jumpers styled by kind; DOT on standard output; the layers as text.
+#[test]
+fn show_draws_the_committed_champions() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let champions = [
+        "experiments/results/grown/eant-grown-seed1.json",
+        "experiments/results/paper-eant-s1-g14.json",
+        "experiments/results/pole/dpnv/1.json",
+    ];
+    for relative in champions {
+        let file = root.join(relative);
+        let genome = eant_common::genome::Genome::from_json(
+            &std::fs::read_to_string(&file).unwrap_or_else(|e| panic!("{relative}: {e}")),
+        )
+        .unwrap();
+        let svg = scratch(&format!("show-{}.svg", genome.len()), "");
+        let out = master(&[
+            "show",
+            file.to_str().unwrap(),
+            "--svg",
+            svg.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let svg = std::fs::read_to_string(&svg).unwrap();
+        assert!(svg.starts_with("<svg"), "{relative}");
+        assert_eq!(
+            svg.matches("<path class=\"edge ").count(),
+            genome.weight_count(),
+            "{relative}: an edge per weight"
+        );
+        assert_eq!(
+            svg.matches("class=\"node hidden\"").count()
+                + svg.matches("class=\"node output\"").count(),
+            genome.neuron_count(),
+            "{relative}: a node per neuron"
+        );
+        let forward = genome
+            .genes()
+            .iter()
+            .filter(|g| matches!(g, eant_common::genome::Gene::Forward { .. }))
+            .count();
+        assert_eq!(svg.matches("class=\"edge forward ").count(), forward);
+        let recurrent = genome
+            .genes()
+            .iter()
+            .filter(|g| matches!(g, eant_common::genome::Gene::Recurrent { .. }))
+            .count();
+        assert_eq!(svg.matches("class=\"edge recurrent ").count(), recurrent);
+        let out = master(&["show", file.to_str().unwrap(), "--dot", "-"]);
+        let dot = String::from_utf8(out.stdout).unwrap();
+        assert!(dot.starts_with("digraph network {"), "{dot}");
+        assert_eq!(dot.matches(" -> ").count(), genome.weight_count());
+        let out = master(&["show", file.to_str().unwrap()]);
+        let text = String::from_utf8(out.stdout).unwrap();
+        assert!(
+            text.contains("layer 0 (inputs)") && text.contains("(outputs)"),
+            "{text}"
+        );
+    }
+    let missing = master(&["show", "no-such-genome.json", "--svg", "-"]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read no-such-genome.json"));
+}

@@ -273,6 +273,26 @@ async fn a_stalled_worker_is_told_to_cancel_and_its_late_result_is_ignored() {
     expire_leases(&hub, 2).await;
     let err = stalled.complete(&job, Vec::new()).await.unwrap_err();
     assert_eq!(err.code(), Code::NotFound);
+    // The metrics counted it all: one lease ran out and was re-queued, two workers lost
+    // (both went quiet for two leases at the end), one job dispatched twice and
+    // completed once.
+    let metrics = hub.metrics();
+    assert_eq!(
+        (
+            metrics.lease_expiries.get(),
+            metrics.requeued.get(),
+            metrics.workers_lost.get(),
+            metrics.dispatched.get(),
+            metrics.completed.get(),
+        ),
+        (1, 1, 2, 2, 1)
+    );
+    let text = metrics.text();
+    assert!(text.contains("eant_job_duration_seconds_count 1"), "{text}");
+    assert!(
+        text.contains("eant_dispatch_latency_seconds_count 2"),
+        "{text}"
+    );
 }
 
 #[tokio::test]
@@ -303,6 +323,18 @@ async fn a_poison_job_is_given_up_after_its_attempts_and_the_run_goes_on() {
     }
     let outcome = outcomes(&hub).await;
     assert_eq!(failed, outcome.len() as u32 * attempts, "{outcome:?}");
+    let metrics = hub.metrics();
+    assert_eq!(metrics.rejected.get(), u64::from(failed));
+    assert_eq!(metrics.given_up.get(), outcome.len() as u64);
+    assert_eq!(
+        metrics.requeued.get(),
+        u64::from(failed) - outcome.len() as u64
+    );
+    assert!(
+        metrics
+            .text()
+            .contains(&format!("eant_results_rejected_total {failed}"))
+    );
     assert!(outcome.iter().all(|(_, results)| results.is_none()));
     for (id, _) in outcome {
         exploration.fail(id).unwrap();

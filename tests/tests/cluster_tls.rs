@@ -65,9 +65,33 @@ fn workers_over_tls_give_the_in_process_champion_and_strangers_are_refused() {
     let master = Master::start(
         &config,
         &out,
-        &["--workers", "1", "--tls-cert", &cert, "--tls-key", &key],
+        &[
+            "--workers",
+            "1",
+            "--tls-cert",
+            &cert,
+            "--tls-key",
+            &key,
+            "--health-listen",
+            "127.0.0.1:0",
+        ],
     );
+    // Probes that cannot speak TLS get health, and nothing else, in plaintext (logged
+    // before the main listener is).
+    let health = master.wait_for("plaintext health listening", None)["fields"]["address"]
+        .as_str()
+        .unwrap()
+        .to_string();
     let address = master.socket_address();
+    let (serving, coordinator) = plaintext_health(&format!("http://{health}"));
+    assert_eq!(
+        serving,
+        tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+    );
+    assert!(
+        coordinator.contains("Unimplemented") || coordinator.contains("not implemented"),
+        "the health port serves the coordinator too: {coordinator}"
+    );
     let https = format!("https://{address}");
     master.wait_for("worker joined", Some(("name", "embedded-0")));
 
@@ -91,6 +115,35 @@ fn workers_over_tls_give_the_in_process_champion_and_strangers_are_refused() {
     assert!(worker.wait().unwrap().success(), "the TLS worker failed");
     let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
     assert_eq!(champion, reference);
+}
+
+/// The overall health status over plaintext, and what a Coordinator call there gets.
+fn plaintext_health(url: &str) -> (i32, String) {
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    runtime.block_on(async {
+        let channel = tonic::transport::Channel::from_shared(url.to_string())
+            .unwrap()
+            .connect()
+            .await
+            .unwrap();
+        let status = tonic_health::pb::health_client::HealthClient::new(channel.clone())
+            .check(tonic_health::pb::HealthCheckRequest {
+                service: String::new(),
+            })
+            .await
+            .unwrap()
+            .into_inner()
+            .status;
+        let refused = eant_proto::v1::coordinator_client::CoordinatorClient::new(channel)
+            .status(eant_proto::v1::StatusRequest::default())
+            .await
+            .map(|_| "answered".to_string())
+            .unwrap_or_else(|e| format!("{:?}: {}", e.code(), e.message()));
+        (status, refused)
+    })
 }
 
 fn master_status(url: &str, ca: &str) -> String {
