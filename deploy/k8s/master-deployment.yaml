@@ -1,5 +1,7 @@
 # One master. Recreate, never two at once: a single master owns the run directory, and
-# a new one continues the old one's checkpoint (--continue).
+# a new one continues the old one's checkpoint (--continue). A Deployment restarts any
+# container that exits, so the master lingers once the run has finished (--linger):
+# status, health and the dashboard stay up until the pod is deleted or scaled to 0.
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -21,8 +23,8 @@ spec:
         app.kubernetes.io/name: eant
         app.kubernetes.io/component: master
     spec:
-      # SIGTERM ends the run after its last finished generation: the workers are told,
-      # and given up to 20 s to leave.
+      # SIGTERM ends the run after its last finished generation (exit 143): the workers
+      # are told, and given up to 20 s to leave. A lingering master exits 0.
       terminationGracePeriodSeconds: 60
       securityContext:
         runAsNonRoot: true
@@ -49,11 +51,19 @@ spec:
             - /etc/eant/token/token
             - --log-format
             - json
+            - --linger
+            # The dashboard, /metrics and /healthz; every route but /healthz needs the
+            # token (Authorization: Bearer TOKEN, or ?token=TOKEN for the page).
+            - --http
+            - 0.0.0.0:8080
           ports:
             - name: grpc
               containerPort: 50051
-          # grpc.health.v1 answers without the token; it turns NOT_SERVING when the run
-          # ends or is stopped.
+            - name: http
+              containerPort: 8080
+          # grpc.health.v1 answers without the token. The probes ask for the overall
+          # status (""): SERVING during the run and while the master lingers after it,
+          # NOT_SERVING as it shuts down.
           readinessProbe:
             grpc:
               port: 50051

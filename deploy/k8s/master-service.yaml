@@ -1,4 +1,5 @@
-# The address workers dial: http://eant-master:50051 inside the namespace.
+# The address workers dial: http://eant-master:50051 inside the namespace. The
+# dashboard and /metrics (with the token): http://eant-master:8080/.
 apiVersion: v1
 kind: Service
 metadata:
@@ -15,3 +16,7 @@ spec:
       port: 50051
       targetPort: grpc
       appProtocol: grpc
+    - name: http
+      port: 8080
+      targetPort: http
+      appProtocol: http

@@ -4,6 +4,7 @@
 //!
 //! ```sh
 //! cargo run --release -p eant-master --example master_load
+//! cargo run --release -p eant-master --example master_load -- --dashboard
 //! ```
 //!
 //! The master runs on its own runtime (threads `master-rt`), the clients on another
@@ -12,24 +13,34 @@
 //! weights with their true error. Two tasks: `quadratic` (verification costs nothing, so
 //! this is the protocol's cost) and `servo` (the master re-evaluates 3 × 937 poses per
 //! job, as in a real run). Prints one JSON line per (task, clients, repeat).
+//!
+//! Then the dashboard's cost: the servo load with 200 workers again, with and without a
+//! dashboard (`--http`'s server, on a runtime thread of its own, `dash-rt`) that 50
+//! browser-like clients poll, each asking for `/api/state` every second and for
+//! `/metrics` every fifth, over a view of 20 finished generations and a population of
+//! 20. Repeats alternate with and without, so that the VM's phases hit both alike.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use eant_common::config::RunConfig;
 use eant_common::exploit::{ExploitJob, ExploitSettings, RunResult};
+use eant_common::explore::Snapshot;
 use eant_common::genome::{Genome, MAX_GENES};
 use eant_common::optim::Termination;
+use eant_common::select::Individual;
 use eant_common::servo::{PoseSet, ServoTask};
 use eant_common::task::{QuadraticTask, Task};
 use eant_master::coordinator::CoordinatorService;
 use eant_master::coordinator::hub::{Hub, HubSettings};
+use eant_master::dashboard::{Dashboard, DashboardOptions, RunView};
 use eant_proto::PROTOCOL_VERSION;
 use eant_proto::auth::{Bearer, RequireToken};
 use eant_proto::convert::{job_from_wire, result_to_wire};
 use eant_proto::v1::{
     self, coordinator_client::CoordinatorClient, coordinator_server::CoordinatorServer,
 };
+use std::sync::atomic::{AtomicBool, Ordering};
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::{Channel, Server};
 
@@ -166,7 +177,72 @@ async fn simulated_worker(address: String, index: usize, task: Arc<dyn Task>) ->
     completed
 }
 
+/// A view as a run of 20 generations would have it: their lines, a population of 20
+/// and a champion.
+fn busy_view(hub: &Arc<Hub>) -> Arc<RunView> {
+    let view = RunView::new(
+        serde_json::json!({"run_id": "load", "task": "servo3", "settings": RunConfig::default().to_toml()}),
+        hub.metrics(),
+        Some(Arc::clone(hub)),
+    );
+    let genome = Genome::one_hidden_layer_with(10, 8, 3, eant_common::genome::Activation::Tanh)
+        .expect("a 10-8-3 network");
+    for generation in 0..20u64 {
+        let line = serde_json::json!({
+            "generation": generation, "best_error": 300.0 - generation as f64,
+            "median_error": 320.0 - generation as f64, "champion_heldout_error": 400.0,
+            "fevals": 100_000 * (generation + 1), "jobs": 20, "population": 20,
+        });
+        view.generation(&line, &genome, generation);
+    }
+    let population = (0..20)
+        .map(|id| Individual {
+            id,
+            generation: 19,
+            parent: Some(0),
+            error: 280.0 + id as f64,
+            genome: genome.clone(),
+        })
+        .collect();
+    view.population(&Snapshot {
+        generation: 20,
+        population,
+        next_id: 400,
+        fevals: 2_000_000,
+        solution: None,
+        tests: Default::default(),
+    });
+    view
+}
+
+/// A browser's polling: `/api/state` every second, `/metrics` every fifth, until `stop`.
+fn poller(url: String, stop: Arc<AtomicBool>, offset: Duration) -> u64 {
+    std::thread::sleep(offset);
+    let mut requests = 0;
+    while !stop.load(Ordering::Relaxed) {
+        let path = if requests % 5 == 4 {
+            "metrics"
+        } else {
+            "api/state"
+        };
+        let reply = eant_tests::http::get(&format!("{url}{path}"), &[]);
+        assert_eq!(reply.status, 200);
+        requests += 1;
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    requests
+}
+
 fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> serde_json::Value {
+    measure_with(task, clients, jobs_per_generation, 0)
+}
+
+fn measure_with(
+    task: Arc<dyn Task>,
+    clients: usize,
+    jobs_per_generation: u64,
+    pollers: usize,
+) -> serde_json::Value {
     let master_rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .thread_name("master-rt")
@@ -204,6 +280,38 @@ fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> ser
         );
         address
     });
+    let dash_rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("dash-rt")
+        .enable_all()
+        .build()
+        .unwrap();
+    let stop_polling = Arc::new(AtomicBool::new(false));
+    let (dashboard, polling) = if pollers > 0 {
+        let view = busy_view(&hub);
+        let dashboard = dash_rt
+            .block_on(Dashboard::start(
+                DashboardOptions {
+                    listen: "127.0.0.1:0".parse().unwrap(),
+                    token: None,
+                },
+                view,
+            ))
+            .expect("the dashboard serves");
+        let url = dashboard.url();
+        let polling: Vec<_> = (0..pollers)
+            .map(|i| {
+                let (url, stop) = (url.clone(), Arc::clone(&stop_polling));
+                // Spread over the second, as independent browsers would be.
+                let offset = Duration::from_millis(1000 * i as u64 / pollers as u64);
+                std::thread::spawn(move || poller(url, stop, offset))
+            })
+            .collect();
+        (Some(dashboard), polling)
+    } else {
+        (None, Vec::new())
+    };
+    let dash_cpu_before = thread_cpu_seconds("dash-rt");
     let workers: Vec<_> = (0..clients)
         .map(|i| {
             client_rt.spawn(simulated_worker(
@@ -228,6 +336,12 @@ fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> ser
     });
     let seconds = started.elapsed().as_secs_f64();
     let master_cpu = thread_cpu_seconds("master-rt") - cpu_before;
+    let dash_cpu = thread_cpu_seconds("dash-rt") - dash_cpu_before;
+    stop_polling.store(true, Ordering::Relaxed);
+    let requests: u64 = polling.into_iter().map(|p| p.join().unwrap()).sum();
+    if let Some(dashboard) = dashboard {
+        dash_rt.block_on(dashboard.stop()).unwrap();
+    }
     let completed: u64 = client_rt.block_on(async {
         let mut sum = 0;
         for worker in workers {
@@ -244,6 +358,11 @@ fn measure(task: Arc<dyn Task>, clients: usize, jobs_per_generation: u64) -> ser
         "jobs_per_second": (total_jobs as f64 / seconds).round(),
         "master_cpu_seconds": (master_cpu * 100.0).round() / 100.0,
         "master_cpu_us_per_job": (master_cpu * 1e6 / total_jobs as f64).round(),
+        "pollers": pollers,
+        "dashboard_requests": requests,
+        "dashboard_cpu_seconds": (dash_cpu * 1000.0).round() / 1000.0,
+        // Of the two cores a real run keeps busy for as long.
+        "dashboard_cpu_share_of_two_cores": (dash_cpu / (2.0 * seconds) * 1e5).round() / 1e5,
     })
 }
 
@@ -258,6 +377,16 @@ fn main() {
         outputs: 3,
     });
     let servo: Arc<dyn Task> = Arc::new(ServoTask::new(PoseSet::Paper937));
+    if std::env::args().any(|a| a == "--dashboard") {
+        for repeat in 0..8 {
+            for pollers in [0, 50] {
+                let mut line = measure_with(Arc::clone(&servo), 200, 10_000, pollers);
+                line["repeat"] = repeat.into();
+                println!("{line}");
+            }
+        }
+        return;
+    }
     // Three repeats of each: this VM has slow phases, so read the best of them.
     for task in [quadratic, servo] {
         for (clients, jobs) in [(1, 1_000), (200, 10_000)] {

@@ -64,7 +64,13 @@ pub struct RunView {
     state: Mutex<ViewState>,
     metrics: Arc<Metrics>,
     hub: Option<Arc<Hub>>,
+    /// The last `/api/state` body and when it was made: however many browsers poll, the
+    /// state is put together at most once per `FRESH_FOR`.
+    body: Mutex<Option<(Instant, Arc<String>)>>,
 }
+
+/// How long a state body is served as it is (a page polls every second).
+const FRESH_FOR: std::time::Duration = std::time::Duration::from_millis(250);
 
 fn rounded(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
@@ -88,6 +94,7 @@ impl RunView {
             }),
             metrics,
             hub,
+            body: Mutex::new(None),
         })
     }
 
@@ -220,6 +227,22 @@ impl RunView {
             view["cluster"] = cluster;
         }
         view
+    }
+
+    /// `state_json` as text, made anew at most once per `FRESH_FOR`.
+    pub fn state_body(&self) -> Arc<String> {
+        let mut body = self
+            .body
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        if let Some((made, text)) = body.as_ref()
+            && made.elapsed() < FRESH_FOR
+        {
+            return Arc::clone(text);
+        }
+        let text = Arc::new(self.state_json().to_string());
+        *body = Some((Instant::now(), Arc::clone(&text)));
+        text
     }
 
     /// The champion's drawing, once a generation has finished.

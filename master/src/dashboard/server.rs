@@ -131,7 +131,7 @@ async fn state(State(app): State<App>, headers: HeaderMap, Query(params): Params
     if !authorised(&app, &headers, &params) {
         return refused();
     }
-    let body = app.view.state_json().to_string();
+    let body = app.view.state_body().as_str().to_owned();
     (
         [
             (header::CONTENT_TYPE, "application/json"),
