@@ -245,15 +245,7 @@ fn the_dashboard_shows_a_live_cluster_run_in_a_real_browser() {
     let master_process = Master::start(
         &config,
         &out,
-        &[
-            "--http",
-            "127.0.0.1:0",
-            "--linger",
-            "--token",
-            TOKEN,
-            "--lease-ttl-ms",
-            "5000",
-        ],
+        &["--http", "127.0.0.1:0", "--linger", "--token", TOKEN],
     );
     let grpc = master_process.address();
     let url = master_process.wait_for("dashboard serving", None)["fields"]["url"]

@@ -2,8 +2,10 @@
 //! own on a private bridge, the workers reaching the master by its address on that
 //! network (there is no loopback path between namespaces). A full small run must give
 //! the in-process run's champion, byte for byte, and `eant-master status` must answer
-//! from another host. Namespaces need root and `ip`; elsewhere the test says it is
-//! skipped and why.
+//! from another host. Namespaces need root and `ip`; elsewhere the test reports itself
+//! as skipped, with the reason, in the harness's own words ("... skipped", "1 skipped"),
+//! never as passed: this file has its own `main` (`harness = false`) for that, since the
+//! standard harness knows no skip decided at run time.
 //!
 //! To rerun it alone: `cargo build -p eant-master -p eant-worker && cargo test -p
 //! eant-tests --test multihost -- --nocapture` (as root).
@@ -16,17 +18,37 @@ use eant_tests::{binary, netns, scratch};
 const SMALL: &str = "generations = 3\nmax_population = 3\n[cmaes]\nmax_fevals = 300\n";
 const TOKEN: &str = "multihost-test-token";
 
-#[test]
-fn a_master_and_two_workers_on_three_hosts_give_the_in_process_champion() {
-    if let Some(reason) = netns::unavailable() {
-        // Straight to the terminal: the test harness would swallow a println! of a
-        // passing test, and a skip must be seen.
-        let _ = writeln!(
-            std::io::stderr(),
-            "multihost: SKIPPED, {reason}; the multi-host test did not run"
-        );
+const NAME: &str = "a_master_and_two_workers_on_three_hosts_give_the_in_process_champion";
+
+/// The one test, as the standard harness would report it, or skipped with its reason.
+/// Takes the harness's `--list` and a name filter; other flags change nothing here.
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "--list") {
+        if !args.iter().any(|a| a == "--ignored") {
+            println!("{NAME}: test");
+        }
         return;
     }
+    let filter = args.iter().find(|a| !a.starts_with('-'));
+    if filter.is_some_and(|f| !NAME.contains(f.as_str())) {
+        println!("\nrunning 0 tests\n\ntest result: ok. 0 passed; 0 failed; 1 filtered out\n");
+        return;
+    }
+    println!("\nrunning 1 test");
+    if let Some(reason) = netns::unavailable() {
+        println!("test {NAME} ... skipped: {reason}");
+        println!("\ntest result: skipped. 0 passed; 0 failed; 1 skipped\n");
+        let _ = std::io::stdout().flush();
+        return;
+    }
+    // A failed assertion panics, and the process then ends non-zero as a failed test.
+    a_master_and_two_workers_on_three_hosts_give_the_in_process_champion();
+    println!("test {NAME} ... ok");
+    println!("\ntest result: ok. 1 passed; 0 failed; 0 skipped\n");
+}
+
+fn a_master_and_two_workers_on_three_hosts_give_the_in_process_champion() {
     let config = scratch("multihost.toml", SMALL);
     let token = scratch("multihost.token", &format!("{TOKEN}\n"));
     let reference = in_process_champion(&config, "multihost-reference");
