@@ -136,7 +136,10 @@ impl Session<'_> {
             &format!("/session/{}/screenshot", self.id),
             serde_json::Value::Null,
         );
-        base64_decode(value.as_str().unwrap())
+        use base64::Engine;
+        base64::engine::general_purpose::STANDARD
+            .decode(value.as_str().unwrap())
+            .expect("a base64 screenshot")
     }
 }
 
@@ -149,31 +152,6 @@ impl Drop for Session<'_> {
             Some(""),
         );
     }
-}
-
-fn base64_decode(text: &str) -> Vec<u8> {
-    let value = |c: u8| match c {
-        b'A'..=b'Z' => c - b'A',
-        b'a'..=b'z' => c - b'a' + 26,
-        b'0'..=b'9' => c - b'0' + 52,
-        b'+' => 62,
-        b'/' => 63,
-        _ => panic!("not base64: {c}"),
-    };
-    let digits: Vec<u8> = text
-        .bytes()
-        .filter(|c| !c.is_ascii_whitespace() && *c != b'=')
-        .map(value)
-        .collect();
-    let mut out = Vec::with_capacity(digits.len() * 3 / 4);
-    for chunk in digits.chunks(4) {
-        let n = chunk
-            .iter()
-            .enumerate()
-            .fold(0u32, |n, (i, &d)| n | (u32::from(d) << (18 - 6 * i)));
-        out.extend_from_slice(&n.to_be_bytes()[1..chunk.len()]);
-    }
-    out
 }
 
 /// What the page shows, read off its DOM.

@@ -63,9 +63,8 @@ impl Default for Metrics {
 impl Metrics {
     /// The metrics, each at its start value, registered under `eant_`.
     pub fn new() -> Self {
-        let mut registry = Registry::with_prefix("eant");
-        let metrics = Metrics {
-            registry: Registry::default(),
+        let mut metrics = Metrics {
+            registry: Registry::with_prefix("eant"),
             generation: Gauge::default(),
             generations_finished: Gauge::default(),
             best_error: RealGauge::default(),
@@ -85,7 +84,7 @@ impl Metrics {
             job_duration: Histogram::new(exponential_buckets(0.001, 2.0, 25)),
             dispatch_latency: Histogram::new(exponential_buckets(0.0001, 2.0, 25)),
         };
-        let r = &mut registry;
+        let r = &mut metrics.registry;
         r.register(
             "generation",
             "The generation running now (the last one once the run has ended)",
@@ -169,10 +168,7 @@ impl Metrics {
             Unit::Seconds,
             metrics.dispatch_latency.clone(),
         );
-        Metrics {
-            registry,
-            ..metrics
-        }
+        metrics
     }
 
     /// Sets the running generation's job counts by state.

@@ -15,6 +15,7 @@ use eant_common::genome::Genome;
 
 use crate::coordinator::hub::Hub;
 use crate::dashboard::metrics::Metrics;
+use crate::outputs::progress::Rates;
 use crate::tools::draw::Drawing;
 
 pub use server::{Dashboard, DashboardOptions};
@@ -52,8 +53,6 @@ struct ViewState {
     champion_svg: Option<String>,
     champion: Option<serde_json::Value>,
     progress: Option<serde_json::Value>,
-    /// The running generation, and when this process saw it begin.
-    generation_started: Option<(u32, Instant)>,
     /// Evaluations of the finished generations.
     finished_fevals: u64,
 }
@@ -89,7 +88,6 @@ impl RunView {
                 champion_svg: None,
                 champion: None,
                 progress: None,
-                generation_started: None,
                 finished_fevals: 0,
             }),
             metrics,
@@ -132,14 +130,16 @@ impl RunView {
         let fevals = line["fevals"].as_u64().unwrap_or(0);
         state.finished_fevals = fevals;
         m.evaluations_reach(fevals);
-        state.champion_svg = Some(Drawing::of(champion).svg());
+        // An individual's genome never changes: draw a champion once.
+        if state.champion.as_ref().map(|c| &c["id"]) != Some(&champion_id.into()) {
+            state.champion_svg = Some(Drawing::of(champion).svg());
+        }
         state.champion = Some(serde_json::json!({
             "id": champion_id,
             "neurons": champion.neuron_count(),
             "weights": champion.weight_count(),
             "generation": generation,
         }));
-        state.generation_started = None;
         state.progress = None;
     }
 
@@ -155,30 +155,25 @@ impl RunView {
         }
     }
 
-    /// More of generation `generation`'s work has ended.
-    pub fn progress(&self, generation: u32, progress: &Progress) {
+    /// More of generation `generation`'s work has ended, at `rates`, `elapsed` into it
+    /// (as the run's progress display reckons them).
+    pub fn progress(
+        &self,
+        generation: u32,
+        progress: &Progress,
+        rates: &Rates,
+        elapsed: std::time::Duration,
+    ) {
         let mut state = self.lock();
-        let now = Instant::now();
-        let started = match state.generation_started {
-            Some((g, at)) if g == generation => at,
-            _ => {
-                state.generation_started = Some((generation, now));
-                now
-            }
-        };
-        let elapsed = now.duration_since(started).as_secs_f64();
-        let rate = (elapsed > 0.0).then(|| progress.fevals as f64 / elapsed);
-        let eta = (progress.ended > 0 && elapsed > 0.0)
-            .then(|| elapsed * (progress.total - progress.ended) as f64 / progress.ended as f64);
         state.progress = Some(serde_json::json!({
             "generation": generation,
             "ended": progress.ended,
             "total": progress.total,
             "unit": progress.unit,
             "fevals": progress.fevals,
-            "evals_per_second": rate.map(rounded),
-            "eta_seconds": eta.map(rounded),
-            "elapsed_seconds": rounded(elapsed),
+            "evals_per_second": rounded(rates.evals_per_second),
+            "eta_seconds": rates.eta_seconds.map(rounded),
+            "elapsed_seconds": rounded(elapsed.as_secs_f64()),
         }));
         self.metrics.generation.set(i64::from(generation));
         self.metrics

@@ -632,19 +632,14 @@ impl Serving {
         stop: &StopRequest,
         reporter: &mut FileReporter,
     ) -> Result<RunSummary, DriverError> {
-        match &mut self.cluster {
-            None => {
+        let runtime = self.runtime.as_ref().map(|r| r.handle().clone());
+        match (&mut self.cluster, runtime) {
+            (Some(cluster), Some(handle)) => {
+                drive(task, exploration, &mut cluster.runner(handle), reporter)
+            }
+            _ => {
                 let mut pool = ThreadPool::new(task, threads).stopped_by(stop.flag());
                 drive(task, exploration, &mut pool, reporter)
-            }
-            Some(cluster) => {
-                let handle = self
-                    .runtime
-                    .as_ref()
-                    .expect("a cluster has a runtime")
-                    .handle()
-                    .clone();
-                drive(task, exploration, &mut cluster.runner(handle), reporter)
             }
         }
     }

@@ -109,8 +109,9 @@ impl ProgressDisplay {
         self.next_start = Some(Instant::now());
     }
 
-    /// More of `generation`'s work has ended.
-    pub fn update(&mut self, generation: u32, progress: &Progress) {
+    /// More of `generation`'s work has ended; returns the rates so far and the time since
+    /// the generation's work began.
+    pub fn update(&mut self, generation: u32, progress: &Progress) -> (Rates, Duration) {
         let now = Instant::now();
         let started = match self.generation {
             Some((g, started)) if g == generation => started,
@@ -122,10 +123,11 @@ impl ProgressDisplay {
                 started
             }
         };
-        let rates = Rates::of(progress, now - started);
+        let elapsed = now - started;
+        let rates = Rates::of(progress, elapsed);
         if BAR_ALLOWED.load(Ordering::Relaxed) {
             self.draw(generation, progress, &rates);
-            return;
+            return (rates, elapsed);
         }
         let due = self
             .last_event
@@ -144,6 +146,7 @@ impl ProgressDisplay {
                 "progress"
             );
         }
+        (rates, elapsed)
     }
 
     fn draw(&self, generation: u32, progress: &Progress, rates: &Rates) {

@@ -287,9 +287,9 @@ impl Reporter for FileReporter {
     }
 
     fn progress(&mut self, generation: u32, progress: &Progress) {
-        self.progress.update(generation, progress);
+        let (rates, elapsed) = self.progress.update(generation, progress);
         if let Some(view) = &self.view {
-            view.progress(generation, progress);
+            view.progress(generation, progress, &rates, elapsed);
         }
     }
 

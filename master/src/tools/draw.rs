@@ -227,8 +227,7 @@ impl Drawing {
     }
 
     /// A width from 0.6 to 4 by the weight's size against the largest.
-    fn width(&self, weight: f64) -> f64 {
-        let largest = self.largest_weight();
+    fn width(weight: f64, largest: f64) -> f64 {
         if largest > 0.0 {
             0.6 + 3.4 * weight.abs() / largest
         } else {
@@ -256,21 +255,34 @@ impl Drawing {
         }
     }
 
-    fn position(&self, node: &Node) -> (f64, f64) {
-        let tallest = self.tallest();
-        let in_column = self
-            .nodes
-            .iter()
-            .filter(|n| n.column == node.column)
-            .count();
-        // Each layer centred on the tallest one.
-        let offset = (tallest - in_column) as f64 * ROW_GAP / 2.0;
+    fn fill(node: &Node) -> &'static str {
+        match node.kind {
+            NodeKind::Input(_) | NodeKind::Bias => "#eeeeee",
+            NodeKind::Hidden => "#fff3c4",
+            NodeKind::Output(_) => "#d7ecd9",
+        }
+    }
+
+    /// Each node's centre, in node order: layers left to right, each centred on the
+    /// tallest one, the whole centred when the legend makes the drawing wider.
+    fn positions(&self) -> Vec<(f64, f64)> {
+        let mut in_column = vec![0usize; self.columns];
+        for node in &self.nodes {
+            in_column[node.column] += 1;
+        }
+        let tallest = in_column.iter().copied().max().unwrap_or(1);
         let natural = 2.0 * MARGIN + (self.columns - 1) as f64 * COLUMN_GAP;
         let shift = (MIN_WIDTH - natural).max(0.0) / 2.0;
-        (
-            shift + MARGIN + node.column as f64 * COLUMN_GAP,
-            MARGIN + offset + node.row as f64 * ROW_GAP,
-        )
+        self.nodes
+            .iter()
+            .map(|node| {
+                let offset = (tallest - in_column[node.column]) as f64 * ROW_GAP / 2.0;
+                (
+                    shift + MARGIN + node.column as f64 * COLUMN_GAP,
+                    MARGIN + offset + node.row as f64 * ROW_GAP,
+                )
+            })
+            .collect()
     }
 
     fn tallest(&self) -> usize {
@@ -287,6 +299,8 @@ impl Drawing {
         // Wide enough for the legend's one row.
         let width = (2.0 * MARGIN + (self.columns - 1) as f64 * COLUMN_GAP).max(MIN_WIDTH);
         let height = 2.0 * MARGIN + (self.tallest() - 1) as f64 * ROW_GAP + LEGEND;
+        let positions = self.positions();
+        let largest = self.largest_weight();
         let mut svg = String::new();
         let _ = writeln!(
             svg,
@@ -299,8 +313,8 @@ impl Drawing {
             "<rect width=\"100%\" height=\"100%\" fill=\"#ffffff\"/>\n<g class=\"edges\" fill=\"none\">"
         );
         for edge in &self.edges {
-            let (x1, y1) = self.position(&self.nodes[edge.from]);
-            let (x2, y2) = self.position(&self.nodes[edge.to]);
+            let (x1, y1) = positions[edge.from];
+            let (x2, y2) = positions[edge.to];
             let path = match edge.kind {
                 EdgeKind::Recurrent if edge.from == edge.to => format!(
                     "M{:.1},{:.1} C{:.1},{:.1} {:.1},{:.1} {:.1},{:.1}",
@@ -350,7 +364,7 @@ impl Drawing {
                 self.nodes[edge.to].key,
                 edge.weight,
                 Self::colour(edge.weight),
-                self.width(edge.weight),
+                Self::width(edge.weight, largest),
                 Self::label(&self.nodes[edge.from]),
                 Self::label(&self.nodes[edge.to]),
                 edge.weight,
@@ -358,13 +372,8 @@ impl Drawing {
             );
         }
         svg.push_str("</g>\n<g class=\"nodes\">\n");
-        for node in &self.nodes {
-            let (x, y) = self.position(node);
-            let fill = match node.kind {
-                NodeKind::Input(_) | NodeKind::Bias => "#eeeeee",
-                NodeKind::Hidden => "#fff3c4",
-                NodeKind::Output(_) => "#d7ecd9",
-            };
+        for (node, &(x, y)) in self.nodes.iter().zip(&positions) {
+            let fill = Self::fill(node);
             let activation = node.activation.map_or(String::new(), |a| {
                 format!(" data-activation=\"{}\"", a.name())
             });
@@ -420,6 +429,7 @@ impl Drawing {
 
     /// The drawing as Graphviz DOT: layers as ranks, left to right.
     pub fn dot(&self) -> String {
+        let largest = self.largest_weight();
         let mut dot = String::from(
             "digraph network {\n  rankdir=LR;\n  splines=true;\n  node [shape=circle, \
              fontname=\"sans-serif\", fontsize=10, style=filled];\n",
@@ -427,16 +437,12 @@ impl Drawing {
         for column in 0..self.columns {
             let _ = write!(dot, "  {{ rank=same;");
             for node in self.nodes.iter().filter(|n| n.column == column) {
-                let fill = match node.kind {
-                    NodeKind::Input(_) | NodeKind::Bias => "#eeeeee",
-                    NodeKind::Hidden => "#fff3c4",
-                    NodeKind::Output(_) => "#d7ecd9",
-                };
                 let _ = write!(
                     dot,
-                    " {} [label=\"{}\", fillcolor=\"{fill}\"];",
+                    " {} [label=\"{}\", fillcolor=\"{}\"];",
                     node.key,
-                    Self::label(node)
+                    Self::label(node),
+                    Self::fill(node)
                 );
             }
             dot.push_str(" }\n");
@@ -458,7 +464,7 @@ impl Drawing {
                 self.nodes[edge.from].key,
                 self.nodes[edge.to].key,
                 Self::colour(edge.weight),
-                self.width(edge.weight),
+                Self::width(edge.weight, largest),
                 edge.weight
             );
         }
