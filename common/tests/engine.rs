@@ -172,3 +172,127 @@ fn one_traced_run_gives_the_result_of_every_smaller_budget() {
     assert!(untraced.generations[0].traces.is_empty());
     assert_eq!(untraced.champions, reporter.champions);
 }
+
+/// A cancelled job stops at the first iteration that begins after the flag is set: the
+/// iteration in progress finishes, no other starts, and every run of the job stops.
+#[test]
+fn a_cancelled_job_stops_within_one_iteration() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+    use eant_common::exploit::{ExploitError, ExploitJob, ExploitSettings};
+    use eant_common::optim::Candidates;
+    use eant_common::task::{Evaluator, TaskError};
+
+    /// Counts its iterations and sets the flag during the one numbered `cancel_at`.
+    struct Cancelling {
+        inner: QuadraticTask,
+        batches: AtomicU64,
+        cancel_at: u64,
+        flag: Arc<AtomicBool>,
+    }
+    struct CancellingEvaluator<'t> {
+        inner: Box<dyn Evaluator + 't>,
+        task: &'t Cancelling,
+    }
+    impl Evaluator for CancellingEvaluator<'_> {
+        fn param_count(&self) -> usize {
+            self.inner.param_count()
+        }
+        fn error(&mut self, params: &[f64]) -> Result<f64, TaskError> {
+            self.inner.error(params)
+        }
+        fn errors(
+            &mut self,
+            candidates: &Candidates,
+            errors: &mut Vec<f64>,
+        ) -> Result<(), TaskError> {
+            let batch = self.task.batches.fetch_add(1, Ordering::SeqCst) + 1;
+            if batch == self.task.cancel_at {
+                self.task.flag.store(true, Ordering::SeqCst);
+            }
+            self.inner.errors(candidates, errors)
+        }
+    }
+    impl Task for Cancelling {
+        fn name(&self) -> &str {
+            "cancelling"
+        }
+        fn inputs(&self) -> usize {
+            self.inner.inputs
+        }
+        fn outputs(&self) -> usize {
+            self.inner.outputs
+        }
+        fn fingerprint(&self) -> String {
+            self.inner.fingerprint()
+        }
+        fn evaluator<'t>(&'t self, genome: &Genome) -> Result<Box<dyn Evaluator + 't>, TaskError> {
+            Ok(Box::new(CancellingEvaluator {
+                inner: self.inner.evaluator(genome)?,
+                task: self,
+            }))
+        }
+    }
+
+    let settings = |runs: usize| {
+        ExploitSettings::from_config(&RunConfig {
+            runs_per_individual: runs,
+            cmaes: CmaesConfig {
+                max_fevals: 1_000_000,
+                tol_fun: 1e-300,
+                tol_x: 1e-300,
+                ..CmaesConfig::default()
+            },
+            ..RunConfig::default()
+        })
+    };
+    let job = |runs| ExploitJob {
+        generation: 0,
+        individual: 7,
+        parent: None,
+        genome: Genome::minimal(3, 2).unwrap(),
+        settings: settings(runs),
+        run_seed: 1,
+    };
+    let task = Cancelling {
+        inner: QuadraticTask {
+            inputs: 3,
+            outputs: 2,
+        },
+        batches: AtomicU64::new(0),
+        cancel_at: 5,
+        flag: Arc::new(AtomicBool::new(false)),
+    };
+    // One run: the flag goes up during iteration 5, which ends; iteration 6 never begins.
+    let err = job(1)
+        .run_all_until(&task, 1, &task.flag)
+        .expect_err("cancelled");
+    assert!(
+        matches!(err, ExploitError::Cancelled { individual: 7 }),
+        "{err}"
+    );
+    assert_eq!(err.to_string(), "individual 7: cancelled");
+    assert_eq!(task.batches.load(Ordering::SeqCst), 5);
+
+    // Three runs on one thread: the first is cancelled, and the others stop before their
+    // first iteration.
+    task.flag.store(false, Ordering::SeqCst);
+    task.batches.store(0, Ordering::SeqCst);
+    assert!(matches!(
+        job(3).run_all_until(&task, 1, &task.flag),
+        Err(ExploitError::Cancelled { .. })
+    ));
+    assert_eq!(task.batches.load(Ordering::SeqCst), 5);
+
+    // Never set: the job runs to its end as `run_all` does.
+    let uncancelled = AtomicBool::new(false);
+    let quick = ExploitJob {
+        settings: ExploitSettings::from_config(&RunConfig::default()),
+        ..job(1)
+    };
+    assert_eq!(
+        quick.run_all_until(&task.inner, 1, &uncancelled).unwrap(),
+        quick.run_all(&task.inner, 1).unwrap()
+    );
+}

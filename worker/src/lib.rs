@@ -1,18 +1,20 @@
 //! The worker (docs/protocol.md): registers with a master, builds the task it is told to
 //! and checks its fingerprint, pulls jobs, runs each job's optimisations on dedicated
 //! threads (never on the tokio runtime), heartbeats from an independent task, and
-//! completes. On shutdown it stops pulling, finishes the jobs it holds, and deregisters.
+//! completes. A job the master cancels (or no longer knows) stops within an optimiser
+//! iteration and frees its slot. On shutdown it stops pulling, finishes the jobs it
+//! holds, and deregisters.
 
 #![warn(missing_docs)]
 
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 use std::future::Future;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use eant_common::exploit::RunResult;
+use eant_common::exploit::{ExploitError, RunResult};
 use eant_common::genome::MAX_GENES;
 use eant_common::registry::Registry;
 use eant_common::task::Task;
@@ -234,13 +236,78 @@ fn client(channel: Channel, token: Bearer) -> Client {
         .max_encoding_message_size(MAX_MESSAGE_BYTES)
 }
 
+/// How a job ended on this worker.
+enum Outcome {
+    /// The runs' results, for the master.
+    Done(Vec<RunResult>),
+    /// Why the job could not be run, for the master.
+    Failed(String),
+    /// The master cancelled it (or no longer knew it): nothing to report.
+    Cancelled,
+}
+
 /// A finished job on its way to `Complete`; its slot is freed once it is sent.
 struct Finished {
     job_id: u64,
     attempt: u32,
-    /// The runs' results, or why the job could not be run.
-    results: Result<Vec<RunResult>, String>,
+    outcome: Outcome,
     _slot: tokio::sync::OwnedSemaphorePermit,
+}
+
+/// A running job: the worker id it was leased under, and the flag that cancels it.
+type RunningJob = (u64, Arc<AtomicBool>);
+
+/// The jobs running here, by (job id, attempt): a job re-queued and leased to this
+/// worker again runs beside its older attempt.
+#[derive(Clone, Default)]
+struct Running(Arc<Mutex<BTreeMap<(u64, u32), RunningJob>>>);
+
+/// Which running jobs to cancel.
+enum Cancel<'a> {
+    /// These job ids (the master's heartbeat reply).
+    Jobs(&'a [u64]),
+    /// Every job leased under this worker id (a master that no longer knows it).
+    LeasedTo(u64),
+}
+
+impl Running {
+    fn lock(&self) -> std::sync::MutexGuard<'_, BTreeMap<(u64, u32), RunningJob>> {
+        self.0.lock().expect("no panics holding it")
+    }
+
+    fn start(&self, job_id: u64, attempt: u32, worker_id: u64) -> Arc<AtomicBool> {
+        let flag = Arc::new(AtomicBool::new(false));
+        self.lock()
+            .insert((job_id, attempt), (worker_id, Arc::clone(&flag)));
+        flag
+    }
+
+    fn end(&self, job_id: u64, attempt: u32) {
+        self.lock().remove(&(job_id, attempt));
+    }
+
+    /// The distinct job ids, for the heartbeat.
+    fn job_ids(&self) -> Vec<u64> {
+        let mut ids: Vec<u64> = self.lock().keys().map(|&(id, _)| id).collect();
+        ids.dedup();
+        ids
+    }
+
+    /// Raises the flags of the jobs `which` names; returns the ids newly cancelled.
+    fn cancel(&self, which: Cancel<'_>) -> Vec<u64> {
+        let mut cancelled = Vec::new();
+        for (&(id, _), (leased_to, flag)) in self.lock().iter() {
+            let named = match which {
+                Cancel::Jobs(ids) => ids.contains(&id),
+                Cancel::LeasedTo(worker) => *leased_to == worker,
+            };
+            if named && !flag.swap(true, Ordering::Relaxed) {
+                cancelled.push(id);
+            }
+        }
+        cancelled.dedup();
+        cancelled
+    }
 }
 
 /// Runs a worker until the master's run ends or `shutdown` resolves.
@@ -325,9 +392,9 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     let run_id: Arc<str> = reply.run_id.clone().into();
     tracing::info!(worker = worker_id, run_id = %run_id, task = task.name(), %fingerprint, "registered");
 
-    let running: Arc<Mutex<BTreeSet<u64>>> = Arc::default();
+    let running = Running::default();
     let heartbeat = {
-        let (mut rpc, running, id) = (rpc.clone(), Arc::clone(&running), Arc::clone(&id));
+        let (mut rpc, running, id) = (rpc.clone(), running.clone(), Arc::clone(&id));
         let run_id = Arc::clone(&run_id);
         let interval = Duration::from_millis(reply.heartbeat_interval_ms.max(100));
         tokio::spawn(async move {
@@ -337,19 +404,29 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
             loop {
                 ticks.tick().await;
                 let worker_id = id.load(Ordering::Relaxed);
-                let running_job_ids = running
-                    .lock()
-                    .expect("no panics holding it")
-                    .iter()
-                    .copied()
-                    .collect();
-                match rpc
+                let running_job_ids = running.job_ids();
+                let reply = rpc
                     .heartbeat(v1::HeartbeatRequest {
                         worker_id,
                         running_job_ids,
                     })
-                    .await
-                {
+                    .await;
+                // Jobs the master no longer wants from us: re-queued after a lost lease and
+                // done elsewhere, given up, or of a generation that has ended. A master that
+                // does not know this worker id has re-queued every job leased under it (and
+                // the worker registers again, under a new id, for new ones).
+                let cancelled = match &reply {
+                    Ok(reply) => running.cancel(Cancel::Jobs(&reply.get_ref().cancel_job_ids)),
+                    Err(status) if status.code() == tonic::Code::NotFound => {
+                        running.cancel(Cancel::LeasedTo(worker_id))
+                    }
+                    Err(_) => Vec::new(),
+                };
+                if !cancelled.is_empty() {
+                    tracing::info!(worker = worker_id, run_id = %run_id, jobs = ?cancelled,
+                        "jobs cancelled by the master; stopping them after their current iteration");
+                }
+                match reply {
                     Err(err) if !failing => {
                         failing = true;
                         tracing::warn!(worker = worker_id, run_id = %run_id, error = %err, "heartbeat failed; retrying each interval");
@@ -366,14 +443,22 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
     let (done_tx, mut done_rx) = mpsc::unbounded_channel::<Finished>();
     let lease_ttl = Duration::from_millis(reply.lease_ttl_ms.max(100));
     let completer = {
-        let (mut rpc, running, id) = (rpc.clone(), Arc::clone(&running), Arc::clone(&id));
+        let (mut rpc, running, id) = (rpc.clone(), running.clone(), Arc::clone(&id));
         let run_id = Arc::clone(&run_id);
         tokio::spawn(async move {
             while let Some(done) = done_rx.recv().await {
                 let worker_id = id.load(Ordering::Relaxed);
-                let (results, failure) = match &done.results {
-                    Ok(results) => (results.iter().map(result_to_wire).collect(), String::new()),
-                    Err(failure) => (Vec::new(), failure.clone()),
+                let (results, failure) = match &done.outcome {
+                    Outcome::Done(results) => {
+                        (results.iter().map(result_to_wire).collect(), String::new())
+                    }
+                    Outcome::Failed(failure) => (Vec::new(), failure.clone()),
+                    Outcome::Cancelled => {
+                        tracing::info!(worker = worker_id, run_id = %run_id, job = done.job_id,
+                            attempt = done.attempt, "cancelled job stopped; its slot is free");
+                        running.end(done.job_id, done.attempt);
+                        continue;
+                    }
                 };
                 let request = v1::CompleteRequest {
                     worker_id,
@@ -405,10 +490,7 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
                     }
                     break;
                 }
-                running
-                    .lock()
-                    .expect("no panics holding it")
-                    .remove(&done.job_id);
+                running.end(done.job_id, done.attempt);
             }
         })
     };
@@ -478,29 +560,32 @@ pub async fn run(options: WorkerOptions, shutdown: impl Future<Output = ()>) -> 
         }
         for job in reply.jobs {
             let slot = permits.pop().expect("no more jobs than free slots");
-            running
-                .lock()
-                .expect("no panics holding it")
-                .insert(job.job_id);
             let (job_id, attempt) = (job.job_id, job.attempt);
+            let cancel = running.start(job_id, attempt, worker_id);
             let (task, done_tx, run_id) = (Arc::clone(&task), done_tx.clone(), Arc::clone(&run_id));
             // A dedicated thread: optimisations never run on the runtime.
             std::thread::spawn(move || {
-                let results = match job_from_wire(&job, MAX_GENES) {
-                    Ok((_, _, exploit)) => exploit.run_all(task.as_ref(), threads_per_job).map_err(|err| {
-                        tracing::error!(worker = worker_id, run_id = %run_id, job = job_id, error = %err, "job failed");
-                        format!("the job failed: {err}")
-                    }),
+                let outcome = match job_from_wire(&job, MAX_GENES) {
+                    Ok((_, _, exploit)) => {
+                        match exploit.run_all_until(task.as_ref(), threads_per_job, &cancel) {
+                            Ok(results) => Outcome::Done(results),
+                            Err(ExploitError::Cancelled { .. }) => Outcome::Cancelled,
+                            Err(err) => {
+                                tracing::error!(worker = worker_id, run_id = %run_id, job = job_id, error = %err, "job failed");
+                                Outcome::Failed(format!("the job failed: {err}"))
+                            }
+                        }
+                    }
                     Err(err) => {
                         tracing::error!(worker = worker_id, run_id = %run_id, job = job_id, error = %err, "malformed job");
-                        Err(format!("a malformed job: {err}"))
+                        Outcome::Failed(format!("a malformed job: {err}"))
                     }
                 };
                 // The master re-queues a failed job (up to its attempt limit).
                 let _ = done_tx.send(Finished {
                     job_id,
                     attempt,
-                    results,
+                    outcome,
                     _slot: slot,
                 });
             });
