@@ -38,6 +38,44 @@ pub trait Reporter {
     fn checkpoint(&mut self, _snapshot: &Snapshot) -> Result<(), ReportError> {
         Ok(())
     }
+    /// Before generation `generation` runs: for each of its jobs, in order, the results
+    /// an earlier process of this run had for it (see `job_done`), if any. Those jobs
+    /// are not run again: a job's results depend only on the job, so they are the bits a
+    /// rerun would give.
+    fn journaled(
+        &mut self,
+        _generation: u32,
+        jobs: &[ExploitJob],
+    ) -> Result<Vec<Option<Vec<RunResult>>>, ReportError> {
+        Ok(vec![None; jobs.len()])
+    }
+    /// A job of generation `generation` has its final results, before the generation
+    /// ends: a run stopped or killed mid-generation keeps them for its resume.
+    fn job_done(
+        &mut self,
+        _generation: u32,
+        _job: &ExploitJob,
+        _results: &[RunResult],
+    ) -> Result<(), ReportError> {
+        Ok(())
+    }
+}
+
+/// What a [`JobRunner`] tells as a generation's jobs end.
+pub trait GenerationEvents {
+    /// More of the generation's work has ended.
+    fn progress(&mut self, progress: Progress);
+    /// A job has its final results (each job once, before the runner returns).
+    fn job_done(&mut self, job: &ExploitJob, results: &[RunResult]);
+}
+
+/// A closure hears the progress alone.
+impl<F: FnMut(Progress)> GenerationEvents for F {
+    fn progress(&mut self, progress: Progress) {
+        self(progress)
+    }
+
+    fn job_done(&mut self, _job: &ExploitJob, _results: &[RunResult]) {}
 }
 
 /// A reporter that keeps everything in memory, for tests.
@@ -131,13 +169,13 @@ pub type Outcomes = Vec<(u64, Option<Vec<RunResult>>)>;
 pub trait JobRunner {
     /// Runs `jobs` (of `generation`) and returns, for each individual, its runs' results,
     /// or none when its job was given up (the individual then gets the worst fitness).
-    /// `progress` hears how far the generation has come: once at its start, then
-    /// whenever that grows.
+    /// `events` hears how far the generation has come (once at its start, then whenever
+    /// that grows), and each job's results as soon as they are final.
     fn run_generation(
         &mut self,
         generation: u32,
         jobs: Vec<ExploitJob>,
-        progress: &mut dyn FnMut(Progress),
+        events: &mut dyn GenerationEvents,
     ) -> Result<Outcomes, RunnerError>;
 
     /// Told each generation's report once it is selected (the cluster's status reply).
@@ -238,9 +276,33 @@ pub fn drive(
     while !exploration.is_finished() {
         let generation = exploration.generation();
         let jobs = exploration.jobs_for_generation()?;
-        let outcomes = runner.run_generation(generation, jobs, &mut |progress| {
-            reporter.progress(generation, &progress)
-        })?;
+        let journaled = reporter.journaled(generation, &jobs)?;
+        if journaled.len() != jobs.len() {
+            return Err(ReportError(format!(
+                "the journal answered for {} of generation {generation}'s {} jobs",
+                journaled.len(),
+                jobs.len()
+            ))
+            .into());
+        }
+        let mut outcomes = Vec::with_capacity(jobs.len());
+        let mut to_run = Vec::with_capacity(jobs.len());
+        for (job, results) in jobs.into_iter().zip(journaled) {
+            match results {
+                Some(results) => outcomes.push((job.individual, Some(results))),
+                None => to_run.push(job),
+            }
+        }
+        let mut events = DriveEvents {
+            generation,
+            reporter: &mut *reporter,
+            failed: None,
+        };
+        let ran = runner.run_generation(generation, to_run, &mut events);
+        if let Some(err) = events.failed {
+            return Err(err.into());
+        }
+        outcomes.extend(ran?);
         for (individual, results) in outcomes {
             match results {
                 Some(results) => exploration.accept(individual, results)?,
@@ -256,6 +318,28 @@ pub fn drive(
         reporter.checkpoint(&exploration.snapshot()?)?;
     }
     Ok(RunSummary::of(&exploration))
+}
+
+/// The reporter behind a runner's events; the first failure to record a job ends the run
+/// once the runner returns.
+struct DriveEvents<'r> {
+    generation: u32,
+    reporter: &'r mut dyn Reporter,
+    failed: Option<ReportError>,
+}
+
+impl GenerationEvents for DriveEvents<'_> {
+    fn progress(&mut self, progress: Progress) {
+        self.reporter.progress(self.generation, &progress);
+    }
+
+    fn job_done(&mut self, job: &ExploitJob, results: &[RunResult]) {
+        if self.failed.is_none()
+            && let Err(err) = self.reporter.job_done(self.generation, job, results)
+        {
+            self.failed = Some(err);
+        }
+    }
 }
 
 /// Runs a generation's (job, run) pairs on threads of this process. Results are put back
@@ -291,7 +375,7 @@ impl JobRunner for ThreadPool<'_> {
         &mut self,
         generation: u32,
         jobs: Vec<ExploitJob>,
-        progress: &mut dyn FnMut(Progress),
+        events: &mut dyn GenerationEvents,
     ) -> Result<Outcomes, RunnerError> {
         let task = self.task;
         let never = std::sync::atomic::AtomicBool::new(false);
@@ -303,12 +387,17 @@ impl JobRunner for ThreadPool<'_> {
             .flat_map(|(j, job)| (0..job.settings.runs as u32).map(move |run| (j, run)))
             .collect();
         let (mut ended, mut fevals) = (0, 0);
-        progress(Progress {
+        events.progress(Progress {
             ended,
             total: work.len(),
             unit: "runs",
             fevals,
         });
+        // Each job's runs as they end, until the last one makes the job's results final.
+        let mut finished: Vec<Vec<Option<RunResult>>> = jobs
+            .iter()
+            .map(|job| vec![None; job.settings.runs])
+            .collect();
         let results = crate::pool::run_indexed_until(
             work.len(),
             self.threads,
@@ -317,15 +406,24 @@ impl JobRunner for ThreadPool<'_> {
                 let (job, run) = work[item];
                 jobs[job].run_one(task, run)
             },
-            |_, result| {
+            |item, result| {
                 ended += 1;
                 fevals += result.as_ref().map_or(0, |r| r.fevals);
-                progress(Progress {
+                events.progress(Progress {
                     ended,
                     total: work.len(),
                     unit: "runs",
                     fevals,
                 });
+                let (job, run) = work[item];
+                if let Ok(result) = result {
+                    finished[job][run as usize] = Some(result.clone());
+                    if finished[job].iter().all(Option::is_some) {
+                        let results: Vec<RunResult> =
+                            finished[job].iter_mut().filter_map(Option::take).collect();
+                        events.job_done(&jobs[job], &results);
+                    }
+                }
             },
         )
         .ok_or(RunnerError::Interrupted { generation })?;

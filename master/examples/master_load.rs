@@ -327,7 +327,7 @@ fn measure_with(
         let mut total = 0;
         for generation in 0..GENERATIONS {
             hub.start_generation(generation, jobs(generation, jobs_per_generation, &settings));
-            let outcomes = hub.generation_outcomes(|_| {}).await;
+            let outcomes = hub.generation_outcomes(&mut |_| {}).await;
             assert!(outcomes.iter().all(|(_, results)| results.is_some()));
             total += outcomes.len();
         }

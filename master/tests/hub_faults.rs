@@ -161,9 +161,12 @@ async fn state(service: &CoordinatorService) -> String {
 
 /// The generation's outcome once every job has ended.
 async fn outcomes(hub: &Hub) -> Vec<(u64, Option<usize>)> {
-    let all = tokio::time::timeout(Duration::from_secs(10), hub.generation_outcomes(|_| {}))
-        .await
-        .expect("the generation ends");
+    let all = tokio::time::timeout(
+        Duration::from_secs(10),
+        hub.generation_outcomes(&mut |_| {}),
+    )
+    .await
+    .expect("the generation ends");
     all.into_iter()
         .map(|(id, results)| (id, results.map(|r| r.len())))
         .collect()
@@ -302,7 +305,7 @@ async fn a_poison_job_is_given_up_after_its_attempts_and_the_run_goes_on() {
     let worker = join(&service, "w").await;
     let job = worker.next().await.unwrap().remove(0);
     assert!(worker.complete(&job, honest(&job)).await.unwrap().accepted);
-    for (id, results) in hub.generation_outcomes(|_| {}).await {
+    for (id, results) in hub.generation_outcomes(&mut |_| {}).await {
         exploration.accept(id, results.unwrap()).unwrap();
     }
     exploration.finish_generation().unwrap();

@@ -390,3 +390,126 @@ fn a_stopped_run_says_how_to_resume_and_a_finished_one_continues_further() {
     resumed_to(&short, &["--in-process", "--generations", "4"], &reference);
     assert_eq!(checkpoint_state(&short), checkpoint_state(&reference));
 }
+
+/// Three generations, the last of six jobs of about a second and a half each on one
+/// worker thread: a kill lands between them.
+const JOURNAL_RUN: &str = "generations = 3\nmax_population = 6\n[cmaes]\nmax_fevals = 450\n";
+
+/// The journal's complete lines of `generation`: their individuals.
+fn journaled_individuals(dir: &Path, generation: u64) -> Vec<u64> {
+    let text = std::fs::read_to_string(dir.join("jobs.journal.jsonl")).unwrap_or_default();
+    text.split_inclusive('\n')
+        .filter(|line| line.ends_with('\n'))
+        .filter_map(|line| serde_json::from_str::<serde_json::Value>(line).ok())
+        .filter(|entry| entry["generation"] == generation)
+        .map(|entry| entry["individual"].as_u64().unwrap())
+        .collect()
+}
+
+/// A master killed mid-generation, with some of the generation's jobs finished, runs
+/// only the others once resumed, and still ends bit for bit as the uninterrupted run.
+#[test]
+fn a_master_killed_mid_generation_reruns_none_of_the_jobs_it_had_finished() {
+    use eant_tests::cluster::JOB_EVENTS;
+    let config = scratch("journal.toml", JOURNAL_RUN);
+    let reference = run_to_end("journal-reference", &config, &["--in-process"]);
+    let last = 2;
+    for (name, extra) in [
+        ("journal-cluster", &["--workers", "1", "--threads", "1"][..]),
+        (
+            "journal-in-process",
+            &["--in-process", "--threads", "1"][..],
+        ),
+    ] {
+        let out = out_dir(name);
+        let mut run = Master::start(&config, &out, extra);
+        run.wait_for_checkpoint(last);
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+        while journaled_individuals(&out, last).len() < 2 {
+            assert!(std::time::Instant::now() < deadline, "{name}: no journal");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        run.kill();
+        let finished = journaled_individuals(&out, last);
+        // A kill in the middle of a write leaves a line cut short.
+        let journal = out.join("jobs.journal.jsonl");
+        let mut text = std::fs::read_to_string(&journal).unwrap();
+        text.push_str("{\"run_id\":\"cut short by the ki");
+        std::fs::write(&journal, text).unwrap();
+
+        let mut args = vec!["run", "--resume", out.to_str().unwrap()];
+        args.extend(["--listen", "127.0.0.1:0", "--log-format", "json"]);
+        args.extend(extra);
+        let resumed = std::process::Command::new(eant_tests::binary("eant-master"))
+            .args(&args)
+            .env("RUST_LOG", JOB_EVENTS)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&resumed.stderr);
+        assert!(resumed.status.success(), "{name}: {stderr}");
+        let events: Vec<serde_json::Value> = stderr
+            .lines()
+            .filter_map(|line| serde_json::from_str::<serde_json::Value>(line).ok())
+            .map(|event| event["fields"].clone())
+            .collect();
+        let taken = events
+            .iter()
+            .find(|f| f["message"] == "jobs finished before the resume taken from the journal")
+            .unwrap_or_else(|| panic!("{name}: nothing taken from the journal: {stderr}"));
+        let taken_individuals: Vec<u64> =
+            serde_json::from_str(taken["individuals"].as_str().unwrap()).unwrap();
+        let mut sorted = finished.clone();
+        sorted.sort_unstable();
+        let mut taken_sorted = taken_individuals.clone();
+        taken_sorted.sort_unstable();
+        assert_eq!(taken_sorted, sorted, "{name}: every finished job is reused");
+        let generation_jobs = events
+            .iter()
+            .find(|f| f["message"] == "generation finished" && f["generation"] == last)
+            .unwrap()["jobs"]
+            .as_u64()
+            .unwrap();
+        assert_eq!(
+            taken["to_run"].as_u64().unwrap() + finished.len() as u64,
+            generation_jobs,
+            "{name}"
+        );
+        assert!(
+            taken["to_run"].as_u64().unwrap() > 0,
+            "{name}: the kill came too late"
+        );
+        if name == "journal-cluster" {
+            // The workers ran the others, and none of the finished ones.
+            let ran: Vec<u64> = events
+                .iter()
+                .filter(|f| f["message"] == "job completed" && f["individual"].is_u64())
+                .map(|f| f["individual"].as_u64().unwrap())
+                .collect();
+            assert_eq!(
+                ran.len() as u64,
+                generation_jobs - finished.len() as u64,
+                "{name}: {ran:?}"
+            );
+            assert!(
+                ran.iter().all(|i| !finished.contains(i)),
+                "{name}: reran {ran:?} of {finished:?}"
+            );
+        }
+        let champion = |dir: &Path| std::fs::read_to_string(dir.join("champion.json")).unwrap();
+        assert_eq!(champion(&out), champion(&reference), "{name}: the champion");
+        assert_eq!(
+            generations_without_time(&out),
+            generations_without_time(&reference),
+            "{name}: generations.jsonl"
+        );
+        assert_eq!(
+            checkpoint_state(&out),
+            checkpoint_state(&reference),
+            "{name}"
+        );
+        assert!(
+            !journal.exists(),
+            "{name}: the journal is removed at the checkpoint"
+        );
+    }
+}

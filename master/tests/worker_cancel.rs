@@ -206,7 +206,7 @@ async fn a_cancelled_or_lost_job_frees_its_worker_within_one_iteration() {
         "the cancelled job held the slot {freed:?}: more than a heartbeat ({HEARTBEAT:?}) \
          and an iteration ({ITERATION:?})"
     );
-    let outcomes = hub.generation_outcomes(|_| {}).await;
+    let outcomes = hub.generation_outcomes(&mut |_| {}).await;
     assert_eq!(outcomes.len(), 1);
     assert!(
         outcomes[0].1.as_ref().is_some_and(|r| r[0].iterations == 2),

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use eant_common::driver::Progress;
+use eant_common::driver::{GenerationEvents, Progress};
 use eant_common::exploit::{ExploitJob, RunResult, Solved};
 use eant_common::task::{Evaluator, SuccessRule, Task};
 use eant_proto::convert::result_from_wire;
@@ -269,11 +269,12 @@ impl Hub {
         self.jobs_ready.notify_waiters();
     }
 
-    /// Waits until every job of the generation is done or given up, calling `on_progress`
-    /// (jobs ended, jobs) whenever that count grows; returns the outcomes by individual id.
+    /// Waits until every job of the generation is done or given up, telling `events` the
+    /// progress (jobs ended, jobs) whenever that count grows and each job's results once
+    /// accepted; returns the outcomes by individual id.
     pub async fn generation_outcomes(
         &self,
-        mut on_progress: impl FnMut(Progress),
+        events: &mut dyn GenerationEvents,
     ) -> Vec<(u64, Option<Vec<RunResult>>)> {
         // None: not even the start reported yet.
         let mut reported = None;
@@ -290,24 +291,41 @@ impl Hub {
             let notified = self.progress.notified();
             let mut notified = std::pin::pin!(notified);
             notified.as_mut().enable();
-            let now = {
+            let (now, done) = {
                 let mut state = self.lock();
+                let done = state.scheduler.take_newly_done();
                 if state.scheduler.generation_done() {
                     let now = progress(&state);
                     let outcomes = state.scheduler.take_outcomes();
                     drop(state);
+                    for (job, results) in &done {
+                        events.job_done(job, results);
+                    }
                     if Some(now.ended) > reported {
-                        on_progress(now);
+                        events.progress(now);
                     }
                     return outcomes;
                 }
-                progress(&state)
+                (progress(&state), done)
             };
+            // Outside the lock: the journal writes a file.
+            for (job, results) in &done {
+                events.job_done(job, results);
+            }
             if Some(now.ended) > reported {
                 reported = Some(now.ended);
-                on_progress(now);
+                events.progress(now);
             }
             notified.await;
+        }
+    }
+
+    /// Tells `events` of the jobs accepted since it last heard (a stopped generation's
+    /// last ones, for the journal).
+    pub fn report_done(&self, events: &mut dyn GenerationEvents) {
+        let done = self.lock().scheduler.take_newly_done();
+        for (job, results) in &done {
+            events.job_done(job, results);
         }
     }
 

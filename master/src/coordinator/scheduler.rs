@@ -98,6 +98,8 @@ pub struct Scheduler {
     leases: BTreeMap<u64, BTreeSet<u64>>,
     /// Jobs done or failed, so that progress is not a scan either.
     ended: usize,
+    /// Jobs accepted since `take_newly_done` last ran, for the run's journal.
+    newly_done: Vec<u64>,
     /// Evaluations of the generation's jobs done so far.
     fevals_done: u64,
 }
@@ -126,6 +128,7 @@ impl Scheduler {
             jobs: BTreeMap::new(),
             leases: BTreeMap::new(),
             ended: 0,
+            newly_done: Vec::new(),
             fevals_done: 0,
         }
     }
@@ -146,6 +149,7 @@ impl Scheduler {
         self.jobs.clear();
         self.leases.clear();
         self.ended = 0;
+        self.newly_done.clear();
         self.fevals_done = 0;
         let mut jobs = jobs;
         jobs.sort_by_key(|job| std::cmp::Reverse(job.genome.weight_count()));
@@ -293,7 +297,23 @@ impl Scheduler {
             self.fevals_done += results.iter().map(|r| r.fevals).sum::<u64>();
             entry.state = State::Done(results);
             self.ended += 1;
+            self.newly_done.push(job_id);
         }
+    }
+
+    /// The jobs accepted since the last call, with their results, in acceptance order.
+    pub fn take_newly_done(&mut self) -> Vec<(ExploitJob, Vec<RunResult>)> {
+        std::mem::take(&mut self.newly_done)
+            .into_iter()
+            .filter_map(|id| match self.jobs.get(&id) {
+                Some(Entry {
+                    job,
+                    state: State::Done(results),
+                    ..
+                }) => Some((job.clone(), results.clone())),
+                _ => None,
+            })
+            .collect()
     }
 
     /// Results that failed verification: the job runs again (with attempt + 1).
@@ -388,6 +408,7 @@ impl Scheduler {
         self.queue.clear();
         self.leases.clear();
         self.ended = 0;
+        self.newly_done.clear();
         self.fevals_done = 0;
         jobs.into_values()
             .map(|e| {

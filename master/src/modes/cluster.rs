@@ -8,7 +8,7 @@ use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use eant_common::driver::{JobRunner, Outcomes, Progress, RunnerError};
+use eant_common::driver::{GenerationEvents, JobRunner, Outcomes, RunnerError};
 use eant_common::exploit::ExploitJob;
 use eant_common::explore::GenerationReport;
 use eant_common::registry::Registry;
@@ -320,15 +320,17 @@ impl JobRunner for ClusterRunner<'_> {
         &mut self,
         generation: u32,
         jobs: Vec<ExploitJob>,
-        progress: &mut dyn FnMut(Progress),
+        events: &mut dyn GenerationEvents,
     ) -> Result<Outcomes, RunnerError> {
         let cluster = &mut *self.cluster;
         let hub = Arc::clone(&cluster.hub);
         hub.start_generation(generation, jobs);
         self.runtime.block_on(async {
             tokio::select! {
-                outcomes = hub.generation_outcomes(&mut *progress) => Ok(outcomes),
+                outcomes = hub.generation_outcomes(&mut *events) => Ok(outcomes),
                 signal = cluster.options.stop.asked() => {
+                    // Jobs accepted as the stop came still reach the journal.
+                    hub.report_done(&mut *events);
                     tracing::warn!(run_id = hub.run_id(), generation, signal = signal.name(),
                         "stop requested: ending the run after the last finished generation");
                     Err(RunnerError::Interrupted { generation })

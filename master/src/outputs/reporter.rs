@@ -1,7 +1,8 @@
 //! A run's outputs on disk (docs/engine.md, section 6): `config.toml`, one line of
 //! `generations.jsonl` per generation with the fields its task's report adds for the
 //! champion (servo: its error on both pose sets; pole: steps, fitness and success test),
-//! `champion.json`, and the `checkpoint.json` a resumed run continues from.
+//! `champion.json`, the `checkpoint.json` a resumed run continues from, and the journal
+//! of the open generation's finished jobs.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -10,12 +11,14 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use eant_common::config::RunConfig;
 use eant_common::driver::{Progress, ReportError, Reporter};
+use eant_common::exploit::{ExploitJob, RunResult};
 use eant_common::explore::{GenerationReport, Snapshot};
 use eant_common::registry::TaskReport;
 use eant_common::select::Individual;
 
 use crate::dashboard::RunView;
 use crate::outputs::checkpoint::{self, Checkpoint};
+use crate::outputs::journal::Journal;
 use crate::outputs::progress::ProgressDisplay;
 use eant_common::genome::Genome;
 
@@ -36,6 +39,8 @@ pub struct FileReporter {
     wall_seconds: f64,
     /// The dashboard's view of the run, if it is served.
     view: Option<std::sync::Arc<RunView>>,
+    /// The open generation's finished jobs.
+    journal: Journal,
 }
 
 impl FileReporter {
@@ -71,12 +76,14 @@ impl FileReporter {
             std::fs::remove_file(&trace)
                 .with_context(|| format!("cannot remove {}", trace.display()))?;
         }
+        let journal = Journal::fresh(dir, &run_id)?;
         Ok(FileReporter::new(
             dir,
             generations,
             run_id,
             fingerprint,
             report,
+            journal,
         ))
     }
 
@@ -98,6 +105,7 @@ impl FileReporter {
                 .with_context(|| format!("cannot rewrite {}", path.display()))?;
         }
         keep_traces_before(&dir.join(TRACE_FILE), saved.snapshot.generation)?;
+        let journal = Journal::resume(dir, &saved.run_id, saved.snapshot.generation)?;
         let generations = std::fs::OpenOptions::new()
             .append(true)
             .open(&log)
@@ -108,6 +116,7 @@ impl FileReporter {
             saved.run_id.clone(),
             saved.task_fingerprint.clone(),
             report,
+            journal,
         );
         reporter.history = saved.history.clone();
         reporter.wall_offset = saved.wall_seconds;
@@ -121,6 +130,7 @@ impl FileReporter {
         run_id: String,
         task_fingerprint: String,
         report: Box<dyn TaskReport>,
+        journal: Journal,
     ) -> Self {
         FileReporter {
             dir: dir.to_path_buf(),
@@ -134,6 +144,7 @@ impl FileReporter {
             wall_offset: 0.0,
             wall_seconds: 0.0,
             view: None,
+            journal,
         }
     }
 
@@ -355,6 +366,45 @@ impl Reporter for FileReporter {
         Ok(())
     }
 
+    fn journaled(
+        &mut self,
+        generation: u32,
+        jobs: &[ExploitJob],
+    ) -> Result<Vec<Option<Vec<RunResult>>>, ReportError> {
+        let found: Vec<Option<Vec<RunResult>>> = jobs
+            .iter()
+            .map(|job| self.journal.take(generation, job))
+            .collect();
+        let reused: Vec<u64> = jobs
+            .iter()
+            .zip(&found)
+            .filter(|(_, results)| results.is_some())
+            .map(|(job, _)| job.individual)
+            .collect();
+        if !reused.is_empty() {
+            tracing::info!(
+                run_id = self.run_id,
+                generation,
+                reused = reused.len(),
+                to_run = jobs.len() - reused.len(),
+                individuals = ?reused,
+                "jobs finished before the resume taken from the journal"
+            );
+        }
+        Ok(found)
+    }
+
+    fn job_done(
+        &mut self,
+        generation: u32,
+        job: &ExploitJob,
+        results: &[RunResult],
+    ) -> Result<(), ReportError> {
+        self.journal
+            .record(generation, job, results)
+            .map_err(|e| ReportError(e.to_string()))
+    }
+
     fn checkpoint(&mut self, snapshot: &Snapshot) -> Result<(), ReportError> {
         let config = self
             .config
@@ -370,6 +420,10 @@ impl Reporter for FileReporter {
         };
         saved
             .save(&self.dir.join(checkpoint::FILE_NAME))
+            .map_err(|e| ReportError(e.to_string()))?;
+        // Only once the checkpoint holds them may the journal let its entries go.
+        self.journal
+            .clear(snapshot.generation)
             .map_err(|e| ReportError(e.to_string()))?;
         if let Some(view) = &self.view {
             view.population(snapshot);
