@@ -149,7 +149,7 @@ fn signal(child: &std::process::Child, signal: &str) {
 }
 
 #[test]
-fn a_paused_worker_dropped_as_lost_has_its_late_result_ignored_and_joins_again() {
+fn a_paused_worker_dropped_as_lost_stops_its_stale_job_and_joins_again() {
     let config = scratch(
         "cluster-pause.toml",
         "generations = 2\nmax_population = 2\n[cmaes]\nmax_fevals = 1000\n",
@@ -158,24 +158,42 @@ fn a_paused_worker_dropped_as_lost_has_its_late_result_ignored_and_joins_again()
     let out = out_dir("paused-worker");
     let master = Master::start(&config, &out, &["--lease-ttl-ms", "1000"]);
     let address = master.address();
-    let mut worker = start_worker(&address, "sleeper", &[]);
+    let worker_log =
+        std::env::temp_dir().join(format!("eant-cluster-{}-sleeper.log", std::process::id()));
+    let mut command = std::process::Command::new(eant_tests::cluster::worker_binary());
+    command
+        .args(["--master", &address, "--threads", "1", "--name", "sleeper"])
+        .stderr(std::fs::File::create(&worker_log).unwrap());
+    let mut worker = eant_tests::cluster::Worker::from(command.spawn().unwrap());
     master.wait_for("job dispatched", None);
     signal(&worker, "-STOP");
     master.wait_for("worker lost", Some(("name", "sleeper")));
     signal(&worker, "-CONT");
-    // Its result, late, is ignored; and it joins again.
-    let (mut ignored, mut joined) = (false, false);
-    while !(ignored && joined) {
-        let event = master.wait_until("the late result and the new registration", |f| {
+    // It joins again, under a new id.
+    let mut ignored = false;
+    loop {
+        let event = master.wait_until("the new registration", |f| {
             f["message"] == "completion ignored" || f["message"] == "worker joined"
         });
         let fields = &event["fields"];
         ignored |=
             fields["message"] == "completion ignored" && fields["outcome"] == "UnknownWorker";
-        joined |= fields["message"] == "worker joined" && fields["name"] == "sleeper";
+        if fields["message"] == "worker joined" && fields["name"] == "sleeper" {
+            break;
+        }
     }
     master.finish();
     assert!(worker.wait().unwrap().success());
+    // The job it held was re-queued when it was dropped: its first heartbeat after the
+    // pause is answered NOT_FOUND and the worker stops that job within an iteration.
+    // Only a result already on its way when the pause came could reach the master, and
+    // that one is refused as the result of a worker the master no longer knows.
+    let log = std::fs::read_to_string(&worker_log).unwrap();
+    let cancelled = log.contains("jobs cancelled by the master");
+    assert!(
+        cancelled || ignored,
+        "the stale job neither stopped nor had its result refused: {log}"
+    );
     let champion = std::fs::read_to_string(out.join("champion.json")).unwrap();
     assert_eq!(champion, reference);
 }
