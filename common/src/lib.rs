@@ -18,5 +18,6 @@ pub mod registry;
 pub mod seed;
 pub mod select;
 pub mod servo;
+pub mod servo6;
 pub mod simd;
 pub mod task;

@@ -364,7 +364,8 @@ impl Registry {
         Registry::default()
     }
 
-    /// The tasks this crate ships: the paper's servo task and the pole benchmarks.
+    /// The tasks this crate ships: the paper's servo task, the pole benchmarks and the
+    /// 6-DOF servo task.
     pub fn builtin() -> Self {
         use crate::pole::{PoleDefinition, PoleKind};
         Registry::empty()
@@ -372,6 +373,7 @@ impl Registry {
             .with(PoleDefinition(PoleKind::Sp))
             .with(PoleDefinition(PoleKind::Dpv))
             .with(PoleDefinition(PoleKind::Dpnv))
+            .with(crate::servo6::Servo6Definition)
     }
 
     /// This registry and `task`.
@@ -672,7 +674,7 @@ mod tests {
         );
         let typo = refused("task = \"toys\"\n");
         assert!(
-            typo.contains("\"toys\"") && typo.contains("dpnv, toy"),
+            typo.contains("\"toys\"") && typo.contains("dpnv, servo6, toy"),
             "{typo}"
         );
         // The built-in registry does not know it.

@@ -56,6 +56,26 @@ fn parse_set(name: &str) -> Result<SetArg, String> {
         .map_err(|e| e.to_string())
 }
 
+/// The tasks `baseline` knows: the servo tasks, each with its classic controllers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum BaselineTask {
+    /// The paper's 3-DOF servoing.
+    Servo3,
+    /// 6-DOF servoing.
+    Servo6,
+}
+
+/// `baseline --set`: a name of either task's sets, checked against the task's own once
+/// the task is known (servo3 reads `test` and `train` as its deprecated names).
+fn parse_any_set(name: &str) -> Result<String, String> {
+    let servo6 = name.parse::<eant_common::servo6::PoseSet>().is_ok();
+    match parse_set(name) {
+        Ok(_) => Ok(name.to_string()),
+        Err(_) if servo6 => Ok(name.to_string()),
+        Err(e) => Err(format!("{e} (servo6: `test`, `train`)")),
+    }
+}
+
 impl SetArg {
     fn warned(self) -> PoseSet {
         if self.deprecated {
@@ -96,12 +116,16 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Print the error of each baseline controller on the servo task.
+    /// Print the error of each baseline controller on a servo task.
     Baseline {
-        /// The poses: paper937 (the paper's 937 fitness poses) or extra2000 (the 2000
-        /// after them).
-        #[arg(long, value_parser = parse_set, default_value = "paper937")]
-        set: SetArg,
+        /// The task: servo3 (the paper's) or servo6.
+        #[arg(long, value_enum, default_value = "servo3")]
+        task: BaselineTask,
+        /// The poses. servo3: paper937 (the paper's 937 fitness poses, the default) or
+        /// extra2000 (the 2000 after them); servo6: test (937, the default) or train
+        /// (2000).
+        #[arg(long, value_parser = parse_any_set)]
+        set: Option<String>,
         /// One JSON object instead of a table.
         #[arg(long)]
         json: bool,
@@ -302,7 +326,20 @@ fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {
             generations,
             budgets,
         } => table::table(&registry, &runs, &generations, &budgets)?,
-        Command::Baseline { set, json } => tools::baseline(set.warned(), json)?,
+        Command::Baseline { task, set, json } => match task {
+            BaselineTask::Servo3 => {
+                let set =
+                    parse_set(set.as_deref().unwrap_or("paper937")).map_err(anyhow::Error::msg)?;
+                tools::baseline(set.warned(), json)?
+            }
+            BaselineTask::Servo6 => {
+                let set = match set {
+                    Some(name) => name.parse().map_err(anyhow::Error::msg)?,
+                    None => eant_common::servo6::PoseSet::Test,
+                };
+                tools::baseline6(set, json)?
+            }
+        },
         Command::Eval(args) => tools::eval(&registry, &args)?,
         Command::Config { defaults: _, task } => {
             print!("{}", tools::defaults::defaults(&registry, &task)?)

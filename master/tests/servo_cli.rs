@@ -144,3 +144,57 @@ fn config_defaults_prints_every_key_as_a_config_a_run_accepts() {
     // The file is read as settings; only the genome path (/dev/null) is wrong.
     assert!(!said.contains("defaults.toml"), "{said}");
 }
+
+/// The 6-DOF task's classic controllers and `eval`, from the command line.
+#[test]
+fn servo6_baselines_and_eval() {
+    let v = json(&master(&["baseline", "--task", "servo6", "--json"]));
+    assert_eq!(v["set"], "test");
+    assert_eq!(v["poses"], 937);
+    let e = |key: &str| v[key].as_f64().unwrap();
+    // docs/servo6.md, section 8 (the fixtures check them to 1e-12).
+    assert!((e("no_move") - 1515.4564111935463).abs() < 1e-9);
+    assert!((e("jacobian") - 1101.0078300769337).abs() < 1e-9);
+    assert!(e("jacobian_mean") < e("jacobian") && e("jacobian") < e("no_move"));
+    assert!(e("jacobian_current") > e("no_move") && e("jacobian_true_depth") > e("no_move"));
+    assert!(e("optimal") < 1e-12, "the floor");
+    let train = json(&master(&[
+        "baseline", "--task", "servo6", "--json", "--set", "train",
+    ]));
+    assert_eq!(train["poses"], 2000);
+    let wrong = master(&["baseline", "--task", "servo6", "--set", "paper937"]);
+    assert!(!wrong.status.success());
+    let said = String::from_utf8_lossy(&wrong.stderr);
+    assert!(
+        said.contains("`paper937`") && said.contains("`test`"),
+        "{said}"
+    );
+
+    let minimal = master(&["genome", "minimal", "--inputs", "10", "--outputs", "6"]);
+    let file = scratch(
+        "servo6-minimal.json",
+        &String::from_utf8(minimal.stdout).unwrap(),
+    );
+    let eval = json(&master(&[
+        "eval",
+        file.to_str().unwrap(),
+        "--task",
+        "servo6",
+        "--setting",
+        "fitness_set=test",
+        "--json",
+    ]));
+    assert_eq!(eval["set"], "test");
+    assert_eq!(eval["error"], v["no_move"], "a network that does not move");
+    assert_eq!(eval["ratio_no_move"], 1.0);
+    // A 3-output genome is refused by the 6-output task, saying why.
+    let three = master(&["genome", "minimal"]);
+    let file = scratch(
+        "servo6-three.json",
+        &String::from_utf8(three.stdout).unwrap(),
+    );
+    let refused = master(&["eval", file.to_str().unwrap(), "--task", "servo6"]);
+    assert!(!refused.status.success());
+    let said = String::from_utf8_lossy(&refused.stderr);
+    assert!(said.contains('6') && said.contains('3'), "{said}");
+}

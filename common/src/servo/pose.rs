@@ -42,15 +42,30 @@ pub struct Pose {
     pub r: Mat3,
 }
 
+/// The ranges of the six pose parameters, (lo, hi) each: D, p_u, p_v, r_x, r_y, r_z.
+pub type Ranges = [(f64, f64); 6];
+
+/// The 3-DOF task's ranges (section 5).
+pub const RANGES: Ranges = [
+    (200.0, 535.0),
+    (-1.15, 1.15),
+    (-0.9, 0.9),
+    (-5.0, 5.0),
+    (-5.0, 5.0),
+    (-10.0, 10.0),
+];
+
 /// Candidate `i` of the generator, accepted or not.
 pub fn candidate(i: u64) -> Pose {
+    candidate_within(i, &RANGES)
+}
+
+/// Candidate `i` of the generator with the parameters drawn from `ranges` (the 6-DOF
+/// task draws from wider rotations, docs/servo6.md).
+pub fn candidate_within(i: u64, ranges: &Ranges) -> Pose {
     let t: [f64; 6] = std::array::from_fn(|k| halton(i, BASES[k]));
-    let d = lerp(200.0, 535.0, t[0]);
-    let p_u = lerp(-1.15, 1.15, t[1]);
-    let p_v = lerp(-0.9, 0.9, t[2]);
-    let r_x = lerp(-5.0, 5.0, t[3]);
-    let r_y = lerp(-5.0, 5.0, t[4]);
-    let r_z = lerp(-10.0, 10.0, t[5]);
+    let [d, p_u, p_v, r_x, r_y, r_z]: [f64; 6] =
+        std::array::from_fn(|k| lerp(ranges[k].0, ranges[k].1, t[k]));
     let k = std::f64::consts::PI / 180.0;
     let (alpha, beta, gamma) = (r_x * k, r_y * k, r_z * k);
     let ((sa, ca), (sb, cb), (sg, cg)) = (sincos(alpha), sincos(beta), sincos(gamma));

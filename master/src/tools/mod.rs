@@ -35,29 +35,35 @@ pub fn write_output(path: &Path, text: &str) -> Result<()> {
 /// Prints each baseline controller's e on the servo task's `set` poses, as text or JSON.
 pub fn baseline(set: PoseSet, json: bool) -> Result<()> {
     let task = ServoTask::new(set);
-    let results = baseline::all(&task);
+    print_baselines(set.name(), task.starts().len(), &baseline::all(&task), json);
+    Ok(())
+}
+
+/// Prints each classic controller's e on the 6-DOF task's `set` poses (docs/servo6.md,
+/// section 8), the per-pose optimal move's floor last.
+pub fn baseline6(set: eant_common::servo6::PoseSet, json: bool) -> Result<()> {
+    use eant_common::servo6::{Servo6Task, baseline};
+    let task = Servo6Task::new(set);
+    print_baselines(set.name(), task.starts().len(), &baseline::all(&task), json);
+    Ok(())
+}
+
+fn print_baselines(set: &str, poses: usize, results: &[(&str, f64)], json: bool) {
     if json {
         let fields: Vec<String> = results
             .iter()
             .map(|(k, v)| format!("\"{k}\":{v}"))
             .collect();
         println!(
-            "{{\"set\":\"{}\",\"poses\":{},{}}}",
-            set.name(),
-            task.starts().len(),
+            "{{\"set\":\"{set}\",\"poses\":{poses},{}}}",
             fields.join(",")
         );
     } else {
-        println!(
-            "baselines on the {} set ({} poses), e in mm²:",
-            set.name(),
-            task.starts().len()
-        );
+        println!("baselines on the {set} set ({poses} poses), e in mm²:");
         for (k, v) in results {
             println!("  {k:<20} {v}");
         }
     }
-    Ok(())
 }
 
 /// `eant-master eval`: a genome, and the task's settings to score it on: a config file's
