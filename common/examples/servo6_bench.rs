@@ -9,7 +9,7 @@ use std::hint::black_box;
 
 use eant_common::genome::Genome;
 use eant_common::servo6::{PoseSet, Servo6Task};
-use eant_common::task::{Evaluator, Task};
+use eant_common::task::Task;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -36,7 +36,10 @@ fn main() {
             black_box(fast.error(black_box(&w)).expect("finite"));
         });
         let normative_us = time_us(5, 10, || {
-            black_box(task.evaluate_genome(black_box(&genome)).expect("shape fits"));
+            black_box(
+                task.evaluate_genome(black_box(&genome))
+                    .expect("shape fits"),
+            );
         });
         println!(
             "{{\"genome\":\"{name}\",\"weights\":{},\"poses\":937,\"fast_us_per_eval\":{fast_us:.2},\"evals_per_second\":{:.0},\"normative_us_per_eval\":{normative_us:.1},\"speedup\":{:.1},\"eant2_1s_over_fast\":{:.0}}}",

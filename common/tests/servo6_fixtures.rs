@@ -5,8 +5,9 @@
 
 use eant_common::genome::{Genome, MutationOp, MutationSettings};
 use eant_common::servo::StartPose;
-use eant_common::servo6::{PoseSet, Servo6Task, Twist, baseline, motion};
-use eant_common::task::Task;
+use eant_common::servo6::{FastEvaluator, PoseSet, Servo6Task, Twist, baseline, motion};
+use eant_common::simd::Kernel;
+use eant_common::task::{Evaluator, Task};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -228,6 +229,15 @@ fn the_fast_evaluator_matches_the_normative_path() {
         g.set_weights(&w).unwrap();
         let normative = task.evaluate_genome(&g).unwrap();
         let fast = task.evaluator(&g).unwrap().error(&w).unwrap();
+        // Every kernel this CPU runs, each forced, gives the automatic choice's bits.
+        for kernel in Kernel::supported() {
+            let forced = FastEvaluator::new(&task, &g)
+                .unwrap()
+                .with_kernel(kernel)
+                .error(&w)
+                .unwrap();
+            assert_eq!(forced.to_bits(), fast.to_bits(), "case {case}, {kernel}");
+        }
         assert!(
             (fast - normative.error).abs() <= 1e-9 * normative.error,
             "case {case}: fast {fast}, normative {}",
