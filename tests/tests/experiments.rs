@@ -186,3 +186,27 @@ fn the_grown_preset_starts_as_the_fixed_baseline_and_then_searches_structure() {
     assert_eq!(grown.cmaes.child_sigma0, Some(0.003));
     assert!(grown.trace_runs && grown.mutation.add_subnetwork);
 }
+
+/// The 6-DOF presets: the fixed 10-8-6 baseline, and EANT grown from it, both fitted to
+/// `train` with `test` held out.
+#[test]
+fn the_servo6_presets_fit_to_train_and_the_grown_one_starts_as_the_baseline() {
+    use eant_common::servo6::{PoseSet as Servo6Set, Servo6Settings};
+    let settings = |config: &RunConfig| -> Servo6Settings {
+        config.sections["servo6"].clone().try_into().unwrap()
+    };
+    let fixed = preset("servo6-fixed.toml");
+    let grown = preset("servo6-eant.toml");
+    for config in [&fixed, &grown] {
+        assert_eq!(config.task, "servo6");
+        assert_eq!(settings(config).fitness_set, Servo6Set::Train);
+        assert!(config.trace_runs);
+    }
+    assert_eq!((fixed.initial_hidden, fixed.generations), (Some(8), 1));
+    assert_eq!(fixed.cmaes.max_fevals, 1_000_000);
+    assert_eq!(grown.initial_hidden, fixed.initial_hidden);
+    assert_eq!(grown.cmaes.sigma0, fixed.cmaes.sigma0);
+    assert_eq!(grown.cmaes.max_fevals, fixed.cmaes.max_fevals);
+    assert_eq!(grown.seed, fixed.seed);
+    assert!(grown.generations > 1 && grown.max_total_fevals == Some(3_000_000));
+}
