@@ -32,6 +32,31 @@ fn cluster_champion(config: &std::path::Path, name: &str, workers: [(&str, &[&st
     std::fs::read_to_string(out.join("champion.json")).unwrap()
 }
 
+/// The 6-DOF task on the cluster: worker processes build it from the master's words
+/// (its fingerprint checked at registration) and give the in-process champion, on a
+/// portable and an automatic kernel.
+#[test]
+fn servo6_on_two_worker_processes_gives_the_in_process_champion() {
+    let config = scratch(
+        "cluster-servo6.toml",
+        "task = \"servo6\"\ngenerations = 2\nmax_population = 2\nruns_per_individual = 2\n\
+         [cmaes]\nsigma0 = 0.01\nmax_fevals = 300\n[servo6]\nfitness_set = \"test\"\n",
+    );
+    let reference = in_process_champion(&config, "reference-servo6");
+    let genome = eant_common::genome::Genome::from_json(&reference).unwrap();
+    assert_eq!((genome.inputs(), genome.outputs()), (10, 6));
+    assert!(
+        genome.weights().iter().any(|&w| w != 0.0),
+        "the search moved off the no-move start: {reference}"
+    );
+    let champion = cluster_champion(
+        &config,
+        "servo6-workers",
+        [("portable", &["--kernel", "portable"]), ("auto", &[])],
+    );
+    assert_eq!(champion, reference);
+}
+
 /// Workers computing on different SIMD kernels (and the in-process run on the widest this
 /// CPU has) give one champion: every kernel rounds alike, grown tanh neurons included.
 #[test]
