@@ -112,6 +112,42 @@ impl TaskDefinition for ServoDefinition {
     }
 }
 
+/// `champion.meta.json`'s fields of a task fitted to one pose set and scored on another:
+/// the sets' names and the champion's error on each, by name.
+pub(crate) fn fitted_and_held_out_meta(
+    fitted: &str,
+    held_out: &str,
+    champion_fields: &JsonMap,
+) -> JsonMap {
+    let mut meta = JsonMap::new();
+    meta.insert("fitted_on".into(), fitted.into());
+    meta.insert("held_out".into(), held_out.into());
+    let mut errors = JsonMap::new();
+    for (set, key) in [
+        (fitted, "champion_error"),
+        (held_out, "champion_heldout_error"),
+    ] {
+        if let Some(error) = champion_fields.get(key) {
+            errors.insert(set.into(), error.clone());
+        }
+    }
+    meta.insert("error".into(), errors.into());
+    meta
+}
+
+/// Two errors as report fields.
+pub(crate) fn error_fields(
+    fitted_key: &str,
+    fitted: f64,
+    held_out_key: &str,
+    held_out: f64,
+) -> JsonMap {
+    let mut fields = JsonMap::new();
+    fields.insert(fitted_key.into(), fitted.into());
+    fields.insert(held_out_key.into(), held_out.into());
+    fields
+}
+
 /// Scores on the fitted poses (as the paper does, with no margin) and the held-out ones.
 struct ServoReport {
     fitted: ServoTask,
@@ -151,36 +187,25 @@ impl TaskReport for ServoReport {
     fn champion(&self, genome: &Genome) -> Result<JsonMap, TaskError> {
         // With a margin, best_error is the stricter objective; champion_error is e.
         let (error, heldout) = self.errors(genome)?;
-        let mut fields = JsonMap::new();
-        fields.insert("champion_error".into(), error.into());
-        fields.insert("champion_heldout_error".into(), heldout.into());
-        Ok(fields)
+        Ok(error_fields(
+            "champion_error",
+            error,
+            "champion_heldout_error",
+            heldout,
+        ))
     }
 
     fn champion_meta(&self, champion_fields: &JsonMap) -> JsonMap {
-        let mut meta = JsonMap::new();
-        let (fitted, heldout) = (self.fitted.set(), self.heldout.set());
-        meta.insert("fitted_on".into(), fitted.name().into());
-        meta.insert("held_out".into(), heldout.name().into());
-        let mut errors = JsonMap::new();
-        for (set, key) in [
-            (fitted, "champion_error"),
-            (heldout, "champion_heldout_error"),
-        ] {
-            if let Some(error) = champion_fields.get(key) {
-                errors.insert(set.name().into(), error.clone());
-            }
-        }
-        meta.insert("error".into(), errors.into());
-        meta
+        fitted_and_held_out_meta(
+            self.fitted.set().name(),
+            self.heldout.set().name(),
+            champion_fields,
+        )
     }
 
     fn trace_point(&self, genome: &Genome) -> Result<JsonMap, TaskError> {
         let (error, heldout) = self.errors(genome)?;
-        let mut fields = JsonMap::new();
-        fields.insert("error".into(), error.into());
-        fields.insert("heldout_error".into(), heldout.into());
-        Ok(fields)
+        Ok(error_fields("error", error, "heldout_error", heldout))
     }
 
     fn eval(&self, genome: &Genome) -> Result<Evaluation, TaskError> {

@@ -3,7 +3,7 @@
 //! e(N) sums the squared marker deviations after the move, plus badness.
 
 pub mod baseline;
-mod definition;
+pub(crate) mod definition;
 mod fast;
 pub mod pose;
 pub mod sim;
@@ -230,18 +230,7 @@ impl ServoTask {
             PoseSet::Extra2000 => pose::train_set(),
         };
         let y_star = sim::y_star();
-        let starts: Vec<StartPose> = poses
-            .into_iter()
-            .map(|pose| {
-                let img = sim::image(&pose.c, &pose.r);
-                let observation = Observation {
-                    x: sim::input(&img.uv, &y_star),
-                    y: img.uv,
-                    depth: img.depth,
-                };
-                StartPose { pose, observation }
-            })
-            .collect();
+        let starts = observe(poses, &y_star);
         let fingerprint = fingerprint(set, margin, &starts);
         ServoTask {
             set,
@@ -324,6 +313,39 @@ impl ServoTask {
     }
 }
 
+/// Each start pose with what a controller sees from it.
+pub fn observe(poses: Vec<Pose>, y_star: &[[f64; 2]; 4]) -> Vec<StartPose> {
+    poses
+        .into_iter()
+        .map(|pose| {
+            let img = sim::image(&pose.c, &pose.r);
+            let observation = Observation {
+                x: sim::input(&img.uv, y_star),
+                y: img.uv,
+                depth: img.depth,
+            };
+            StartPose { pose, observation }
+        })
+        .collect()
+}
+
+/// Hashes the start poses into a task's fingerprint: their number, then each one's
+/// candidate index, parameters, c and R.
+pub fn hash_starts(h: &mut Fingerprint, starts: &[StartPose]) {
+    h.u64(starts.len() as u64);
+    for s in starts {
+        h.u64(s.pose.halton_index);
+        s.pose
+            .params
+            .iter()
+            .chain(&s.pose.c)
+            .chain(s.pose.r.iter().flatten())
+            .for_each(|&v| {
+                h.f64(v);
+            });
+    }
+}
+
 fn fingerprint(set: PoseSet, margin: f64, starts: &[StartPose]) -> String {
     let mut h = Fingerprint::default();
     // A fixed label of the task's definition: changing it changes every fingerprint.
@@ -349,18 +371,7 @@ fn fingerprint(set: PoseSet, margin: f64, starts: &[StartPose]) -> String {
     ] {
         h.f64(v);
     }
-    h.u64(starts.len() as u64);
-    for s in starts {
-        h.u64(s.pose.halton_index);
-        s.pose
-            .params
-            .iter()
-            .chain(&s.pose.c)
-            .chain(s.pose.r.iter().flatten())
-            .for_each(|&v| {
-                h.f64(v);
-            });
-    }
+    hash_starts(&mut h, starts);
     h.hex()
 }
 

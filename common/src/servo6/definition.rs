@@ -11,6 +11,7 @@ use crate::config::{ConfigError, RunConfig};
 use crate::driver::RunSummary;
 use crate::genome::Genome;
 use crate::registry::{BoxError, Evaluation, JsonMap, RunEnd, TaskDefinition, TaskReport};
+use crate::servo::definition::{error_fields, fitted_and_held_out_meta};
 use crate::task::{Task, TaskError};
 
 /// The task's registered name.
@@ -101,36 +102,25 @@ impl Servo6Report {
 impl TaskReport for Servo6Report {
     fn champion(&self, genome: &Genome) -> Result<JsonMap, TaskError> {
         let (error, heldout) = self.errors(genome)?;
-        let mut fields = JsonMap::new();
-        fields.insert("champion_error".into(), error.into());
-        fields.insert("champion_heldout_error".into(), heldout.into());
-        Ok(fields)
+        Ok(error_fields(
+            "champion_error",
+            error,
+            "champion_heldout_error",
+            heldout,
+        ))
     }
 
     fn champion_meta(&self, champion_fields: &JsonMap) -> JsonMap {
-        let mut meta = JsonMap::new();
-        let (fitted, heldout) = (self.fitted.set(), self.heldout.set());
-        meta.insert("fitted_on".into(), fitted.name().into());
-        meta.insert("held_out".into(), heldout.name().into());
-        let mut errors = JsonMap::new();
-        for (set, key) in [
-            (fitted, "champion_error"),
-            (heldout, "champion_heldout_error"),
-        ] {
-            if let Some(error) = champion_fields.get(key) {
-                errors.insert(set.name().into(), error.clone());
-            }
-        }
-        meta.insert("error".into(), errors.into());
-        meta
+        fitted_and_held_out_meta(
+            self.fitted.set().name(),
+            self.heldout.set().name(),
+            champion_fields,
+        )
     }
 
     fn trace_point(&self, genome: &Genome) -> Result<JsonMap, TaskError> {
         let (error, heldout) = self.errors(genome)?;
-        let mut fields = JsonMap::new();
-        fields.insert("error".into(), error.into());
-        fields.insert("heldout_error".into(), heldout.into());
-        Ok(fields)
+        Ok(error_fields("error", error, "heldout_error", heldout))
     }
 
     fn eval(&self, genome: &Genome) -> Result<Evaluation, TaskError> {

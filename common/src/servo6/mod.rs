@@ -16,8 +16,8 @@ use crate::genome::Genome;
 use crate::network::Interpreter;
 use crate::servo::pose::{self as pose3, Pose, Ranges};
 use crate::servo::{
-    A, D_TOUCH, Evaluation, F, HALF_H, HALF_W, INPUTS, Observation, P_INV, P_TOUCH, StartPose,
-    Z_STAR, sim,
+    A, D_TOUCH, Evaluation, F, HALF_H, HALF_W, INPUTS, P_INV, P_TOUCH, StartPose, Z_STAR,
+    hash_starts, sim,
 };
 use crate::task::{Evaluator, Fingerprint, Task, TaskError};
 
@@ -138,19 +138,7 @@ impl Servo6Task {
     /// The task on `set`.
     pub fn new(set: PoseSet) -> Self {
         let y_star = sim::y_star();
-        let starts: Vec<StartPose> = set
-            .poses()
-            .into_iter()
-            .map(|pose| {
-                let img = sim::image(&pose.c, &pose.r);
-                let observation = Observation {
-                    x: sim::input(&img.uv, &y_star),
-                    y: img.uv,
-                    depth: img.depth,
-                };
-                StartPose { pose, observation }
-            })
-            .collect();
+        let starts = crate::servo::observe(set.poses(), &y_star);
         let fingerprint = fingerprint(set, &starts);
         Servo6Task {
             set,
@@ -257,18 +245,7 @@ fn fingerprint(set: PoseSet, starts: &[StartPose]) -> String {
     ] {
         h.f64(v);
     }
-    h.u64(starts.len() as u64);
-    for s in starts {
-        h.u64(s.pose.halton_index);
-        s.pose
-            .params
-            .iter()
-            .chain(&s.pose.c)
-            .chain(s.pose.r.iter().flatten())
-            .for_each(|&v| {
-                h.f64(v);
-            });
-    }
+    hash_starts(&mut h, starts);
     h.hex()
 }
 
