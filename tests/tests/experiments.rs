@@ -210,3 +210,40 @@ fn the_servo6_presets_fit_to_train_and_the_grown_one_starts_as_the_baseline() {
     assert_eq!(grown.seed, fixed.seed);
     assert!(grown.generations > 1 && grown.max_total_fevals == Some(3_000_000));
 }
+
+/// The 6-DOF champions of EXPERIMENTS.md ("6-DOF visual servoing", tuning seed 101) still
+/// score what is published there, fitted on `train` and held out on `test`.
+#[test]
+fn the_servo6_tuning_champions_score_what_is_published() {
+    use eant_common::genome::Genome;
+    use eant_common::servo6::{PoseSet as Servo6Set, Servo6Task};
+    use eant_common::task::Task;
+
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results/servo6");
+    let (train, test) = (
+        Servo6Task::new(Servo6Set::Train),
+        Servo6Task::new(Servo6Set::Test),
+    );
+    for (file, fitted, held_out) in [
+        ("fixed-h0-s101-1m.json", 73.66, 209.46),
+        ("fixed-h8-s101-1m.json", 6.86, 3.27),
+        ("fixed-h8-s101-2m.json", 6.54, 3.13),
+        ("eant-s101-2m.json", 6.65, 3.17),
+    ] {
+        let text = std::fs::read_to_string(dir.join(file)).unwrap();
+        let genome = Genome::from_json(&text).unwrap_or_else(|e| panic!("{file}: {e}"));
+        for (task, published) in [(&train, fitted), (&test, held_out)] {
+            let error = task
+                .evaluator(&genome)
+                .unwrap()
+                .error(&genome.weights())
+                .unwrap();
+            assert!(
+                (error - published).abs() < 0.005,
+                "{file} on {}: {error}, published {published}",
+                task.set()
+            );
+        }
+    }
+}
