@@ -102,6 +102,7 @@ fn main() {
             genome: minimal.clone(),
             settings: ExploitSettings::from_config(&config),
             run_seed: seed,
+            start: None,
         };
         let started = Instant::now();
         for run in 0..3 {

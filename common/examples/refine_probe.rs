@@ -71,6 +71,7 @@ fn main() {
                     trace: false,
                 },
                 run_seed: 1,
+                start: None,
             };
             let clock = Instant::now();
             let results = job.run_all(&task, 2).expect("runs");

@@ -107,6 +107,12 @@ pub struct CmaesConfig {
     /// From a tuned 80-weight champion, σ₀ = 0.1 finds nothing better in 10,000
     /// evaluations where 0.01 gains 19 % (EXPERIMENTS.md).
     pub child_sigma0: Option<f64>,
+    /// A child's runs start from its parent's search distribution (the step size and
+    /// covariance its best run ended with) rather than from an isotropic σ₀: weights it
+    /// inherited keep their learned scales and correlations, a new weight gets step
+    /// `child_sigma0` (else `sigma0`), removed weights are dropped. Off: the paper's
+    /// fresh start at every structure.
+    pub inherit_search: bool,
     /// Evaluation budget of one optimisation run.
     pub max_fevals: u64,
     /// A budget that grows with the structure: a run of n weights gets
@@ -128,6 +134,7 @@ impl Default for CmaesConfig {
         CmaesConfig {
             sigma0: 0.1,
             child_sigma0: None,
+            inherit_search: false,
             max_fevals: 10_000,
             fevals_per_weight: 0,
             population: None,
@@ -519,6 +526,12 @@ impl RunConfig {
         check_positive("cmaes.sigma0", c.sigma0)?;
         if let Some(sigma) = c.child_sigma0 {
             check_positive("cmaes.child_sigma0", sigma)?;
+        }
+        if c.inherit_search && self.strategy != Strategy::Cmaes {
+            return Err(ConfigError::Unsupported {
+                key: "cmaes.inherit_search",
+                reason: "only CMA-ES has a search distribution to inherit; set strategy = \"cmaes\"",
+            });
         }
         check_at_least("cmaes.max_fevals", c.max_fevals, 1, "[1, ∞)")?;
         if let Some(lambda) = c.population {

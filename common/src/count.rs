@@ -117,6 +117,7 @@ mod tests {
             best_iteration: solved.map_or(0, |s| s.iteration),
             best_index: solved.map_or(0, |s| s.index),
             trace: Vec::new(),
+            search: None,
         }
     }
 

@@ -5,6 +5,7 @@
 //! results arrived cannot matter.
 
 use crate::genome::Genome;
+use crate::optim::SearchState;
 
 /// A member of the population: a structure, its optimised weights and their error.
 #[derive(Clone, Debug, PartialEq)]
@@ -19,6 +20,9 @@ pub struct Individual {
     pub error: f64,
     /// Its structure with its optimised weights.
     pub genome: Genome,
+    /// The search distribution its weights' run ended with, kept when children inherit
+    /// it (`cmaes.inherit_search`).
+    pub search: Option<SearchState>,
 }
 
 /// One optimisation result of a child made this generation, with the child's weights
@@ -37,6 +41,8 @@ pub struct Offspring {
     pub error: f64,
     /// The child's structure with the result's weights.
     pub genome: Genome,
+    /// The search distribution the result's run ended with, if kept.
+    pub search: Option<SearchState>,
 }
 
 /// The bounds selection keeps to.
@@ -109,6 +115,7 @@ pub fn select(
                     parent: o.parent,
                     error: o.error,
                     genome: o.genome.clone(),
+                    search: o.search.clone(),
                 });
             }
         }
@@ -135,6 +142,7 @@ mod tests {
             parent: None,
             error,
             genome: genome(tag),
+            search: None,
         }
     }
 
@@ -146,6 +154,7 @@ mod tests {
             parent: Some(0),
             error,
             genome: genome(tag),
+            search: None,
         }
     }
 

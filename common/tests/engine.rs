@@ -129,6 +129,7 @@ fn one_traced_run_gives_the_result_of_every_smaller_budget() {
         genome: genome.clone(),
         settings: ExploitSettings::from_config(&config(max_fevals, trace)),
         run_seed: 3,
+        start: None,
     };
     let traced = job(6_000, true).run_all(&task, 2).unwrap();
     let plain = job(6_000, false).run_all(&task, 2).unwrap();
@@ -254,6 +255,7 @@ fn a_cancelled_job_stops_within_one_iteration() {
         genome: Genome::minimal(3, 2).unwrap(),
         settings: settings(runs),
         run_seed: 1,
+        start: None,
     };
     let task = Cancelling {
         inner: QuadraticTask {

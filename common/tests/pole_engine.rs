@@ -24,6 +24,7 @@ fn job(config: &RunConfig, genome: Genome, seed: u64) -> ExploitJob {
         genome,
         settings: ExploitSettings::from_config(config),
         run_seed: seed,
+        start: None,
     }
 }
 

@@ -88,6 +88,7 @@ fn jobs(generation: u32, count: u64, settings: &ExploitSettings) -> Vec<ExploitJ
             genome: Genome::minimal(10, 3).expect("the minimal servo genome"),
             settings: settings.clone(),
             run_seed: 1,
+            start: None,
         })
         .collect()
 }
@@ -154,6 +155,7 @@ async fn simulated_worker(address: String, index: usize, task: Arc<dyn Task>) ->
                         best_iteration: 0,
                         best_index: 0,
                         trace: Vec::new(),
+                        search: None,
                     })
                 })
                 .collect();
@@ -202,6 +204,7 @@ fn busy_view(hub: &Arc<Hub>) -> Arc<RunView> {
             parent: Some(0),
             error: 280.0 + id as f64,
             genome: genome.clone(),
+            search: None,
         })
         .collect();
     view.population(&Snapshot {

@@ -10,7 +10,10 @@ use eant_tests::cluster::{Master, out_dir};
 use eant_tests::{generations_without_time, master, scratch};
 
 /// Four generations whose jobs take long enough that a kill lands inside one.
-const RUN: &str = "generations = 4\nmax_population = 3\n[cmaes]\nmax_fevals = 450\n";
+// Children inherit their parent's search distribution, so a checkpoint that lost one
+// would resume into a different run.
+const RUN: &str =
+    "generations = 4\nmax_population = 3\n[cmaes]\nmax_fevals = 450\ninherit_search = true\n";
 
 fn run_to_end(name: &str, config: &Path, extra: &[&str]) -> PathBuf {
     let out = out_dir(name);

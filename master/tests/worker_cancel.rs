@@ -106,6 +106,7 @@ fn job(generation: u32, individual: u64, iterations: u64) -> ExploitJob {
         genome,
         settings: ExploitSettings::from_config(&config),
         run_seed: 1,
+        start: None,
     }
 }
 

@@ -7,7 +7,7 @@ use eant_common::exploit::{
     ExploitJob, ExploitSettings, RunResult, Solved, TestCounts, TracePoint,
 };
 use eant_common::genome::{Activation, Gene, Genome, GenomeError};
-use eant_common::optim::Termination;
+use eant_common::optim::{SearchState, Termination};
 use eant_common::registry::{Registry, RegistryError, TaskWire};
 use eant_common::task::{SuccessTest, Task};
 
@@ -202,6 +202,7 @@ pub fn settings_to_wire(s: &ExploitSettings) -> v1::ExploitSettings {
             max_condition: s.cmaes.max_condition,
             child_sigma0: s.cmaes.child_sigma0.unwrap_or(0.0),
             fevals_per_weight: s.cmaes.fevals_per_weight,
+            inherit_search: s.cmaes.inherit_search,
         }),
         es: Some(v1::EsSettings {
             sigma0: s.es.sigma0,
@@ -244,6 +245,7 @@ pub fn settings_from_wire(s: &v1::ExploitSettings) -> Result<ExploitSettings, Wi
             tol_fun: cmaes.tol_fun,
             tol_x: cmaes.tol_x,
             max_condition: cmaes.max_condition,
+            inherit_search: cmaes.inherit_search,
         },
         es: EsConfig {
             sigma0: es.sigma0,
@@ -318,7 +320,29 @@ pub fn result_to_wire(r: &RunResult) -> v1::RunResult {
                 weights: p.weights.clone(),
             })
             .collect(),
+        search: r.search.as_ref().map(search_to_wire),
     }
+}
+
+fn search_to_wire(s: &SearchState) -> v1::SearchState {
+    v1::SearchState {
+        sigma: s.sigma,
+        covariance: s.covariance.clone(),
+    }
+}
+
+/// A search distribution from the wire, checked against the `n` weights it is for.
+fn search_from_wire(
+    s: &v1::SearchState,
+    n: usize,
+    field: &'static str,
+) -> Result<SearchState, WireError> {
+    let state = SearchState {
+        sigma: s.sigma,
+        covariance: s.covariance.clone(),
+    };
+    state.check(n).map_err(|reason| invalid(field, reason))?;
+    Ok(state)
 }
 
 /// A run's result from the wire. Only the shape is checked here; whether its weights fit
@@ -395,6 +419,11 @@ pub fn result_from_wire(r: &v1::RunResult) -> Result<RunResult, WireError> {
                 weights: p.weights.clone(),
             })
             .collect(),
+        search: r
+            .search
+            .as_ref()
+            .map(|s| search_from_wire(s, r.weights.len(), "result.search"))
+            .transpose()?,
     })
 }
 
@@ -409,6 +438,7 @@ pub fn job_to_wire(job_id: u64, attempt: u32, job: &ExploitJob) -> v1::Job {
         settings: Some(settings_to_wire(&job.settings)),
         seed: job.run_seed,
         parent_id: job.parent,
+        start: job.start.as_ref().map(search_to_wire),
     }
 }
 
@@ -420,13 +450,20 @@ pub fn job_from_wire(job: &v1::Job, max_genes: usize) -> Result<(u64, u32, Explo
     let settings = job.settings.as_ref().ok_or(WireError::Missing {
         field: "job.settings",
     })?;
+    let genome = genome_from_wire(genome, max_genes)?;
+    let start = job
+        .start
+        .as_ref()
+        .map(|s| search_from_wire(s, genome.weight_count(), "job.start"))
+        .transpose()?;
     let exploit = ExploitJob {
         generation: job.generation,
         individual: job.individual_id,
         parent: job.parent_id,
-        genome: genome_from_wire(genome, max_genes)?,
+        genome,
         settings: settings_from_wire(settings)?,
         run_seed: job.seed,
+        start,
     };
     Ok((job.job_id, job.attempt, exploit))
 }
@@ -471,6 +508,7 @@ mod tests {
                 ..RunConfig::default()
             }),
             run_seed: 99,
+            start: None,
         };
         let wire = job_to_wire(5, 2, &job);
         assert_eq!(
@@ -483,8 +521,22 @@ mod tests {
         tuned.settings.cmaes.child_sigma0 = Some(0.01);
         tuned.settings.cmaes.fevals_per_weight = 300;
         tuned.settings.trace = true;
+        tuned.settings.strategy = Strategy::Cmaes;
+        tuned.settings.cmaes.inherit_search = true;
+        let n = tuned.genome.weight_count();
+        let mut start = SearchState::isotropic(n, 0.003);
+        start.covariance[1] = -0.25;
+        tuned.start = Some(start);
         let wire = job_to_wire(6, 0, &tuned);
-        assert_eq!(job_from_wire(&wire, MAX_GENES).unwrap(), (6, 0, tuned));
+        assert_eq!(
+            job_from_wire(&wire, MAX_GENES).unwrap(),
+            (6, 0, tuned.clone())
+        );
+        // A start that does not fit the genome is named.
+        let mut short = wire.clone();
+        short.start.as_mut().unwrap().covariance.pop();
+        let err = job_from_wire(&short, MAX_GENES).unwrap_err().to_string();
+        assert!(err.contains("job.start"), "{err}");
         for (termination, _) in TERMINATIONS {
             let solved = (termination == Termination::Solved).then_some(Solved {
                 iteration: 700,
@@ -524,8 +576,16 @@ mod tests {
                         weights: vec![0.25, -1.5, f64::MIN_POSITIVE],
                     },
                 ],
+                search: Some(SearchState {
+                    sigma: 0.5,
+                    covariance: vec![1.0, 0.5, 2.0, 0.0, 0.1, 3.0],
+                }),
             };
             assert_eq!(result_from_wire(&result_to_wire(&result)).unwrap(), result);
+            let mut wire = result_to_wire(&result);
+            wire.search.as_mut().unwrap().sigma = f64::NAN;
+            let err = result_from_wire(&wire).unwrap_err().to_string();
+            assert!(err.contains("result.search"), "{err}");
         }
     }
 
@@ -551,6 +611,7 @@ mod tests {
             best_iteration: 4,
             best_index: 9,
             test_steps: 0,
+            search: None,
         };
         assert!(result_from_wire(&solved).is_ok());
         let said = |r: v1::RunResult| result_from_wire(&r).unwrap_err().to_string();
@@ -606,6 +667,7 @@ mod tests {
                 genome: sample_genome(),
                 settings: ExploitSettings::from_config(&RunConfig::default()),
                 run_seed: 1,
+                start: None,
             },
         );
         let said = |job: v1::Job| job_from_wire(&job, MAX_GENES).unwrap_err().to_string();

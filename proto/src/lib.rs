@@ -22,7 +22,9 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 /// early. `RunResult` gained where its best was found (`best_iteration`, `best_index`).
 /// 7: a task travels as its registered name with versioned settings (`TaskSpec`), a
 /// worker says which tasks it has, and a failed job says so (`CompleteRequest.failure`).
-pub const PROTOCOL_VERSION: u32 = 7;
+/// 8: a child can start from its parent's search distribution (`CmaesSettings.
+/// inherit_search`, `Job.start`, `RunResult.search`).
+pub const PROTOCOL_VERSION: u32 = 8;
 
 /// The largest message either side accepts (docs/protocol.md, section 6): the master's
 /// server and every worker's client are built with it, so the limit is one number.

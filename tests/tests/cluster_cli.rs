@@ -34,13 +34,15 @@ fn cluster_champion(config: &std::path::Path, name: &str, workers: [(&str, &[&st
 
 /// The 6-DOF task on the cluster: worker processes build it from the master's words
 /// (its fingerprint checked at registration) and give the in-process champion, on a
-/// portable and an automatic kernel.
+/// portable and an automatic kernel; generation 1's children start from their parent's
+/// search distribution, which travels to the workers and back.
 #[test]
 fn servo6_on_two_worker_processes_gives_the_in_process_champion() {
     let config = scratch(
         "cluster-servo6.toml",
         "task = \"servo6\"\ngenerations = 2\nmax_population = 2\nruns_per_individual = 2\n\
-         [cmaes]\nsigma0 = 0.01\nmax_fevals = 300\n[servo6]\nfitness_set = \"test\"\n",
+         [cmaes]\nsigma0 = 0.01\nmax_fevals = 300\ninherit_search = true\n\
+         [servo6]\nfitness_set = \"test\"\n",
     );
     let reference = in_process_champion(&config, "reference-servo6");
     let genome = eant_common::genome::Genome::from_json(&reference).unwrap();

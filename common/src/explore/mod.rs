@@ -6,10 +6,11 @@
 
 use std::collections::BTreeMap;
 
-use crate::config::{ConfigError, RunConfig};
+use crate::config::{ConfigError, RunConfig, Strategy};
 use crate::count::{SolutionCounts, first_solution, generation_solution};
 use crate::exploit::{ExploitJob, ExploitSettings, RunResult, TestCounts, TracePoint};
 use crate::genome::{Genome, GenomeError, MutationError};
+use crate::optim::SearchState;
 use crate::seed::{Purpose, stream};
 use crate::select::{Individual, Limits, Offspring, select};
 use crate::task::{SuccessTest, TaskError};
@@ -206,6 +207,7 @@ pub struct RunTrace {
 struct OpenJob {
     parent: Option<u64>,
     genome: Genome,
+    start: Option<SearchState>,
     results: Option<Vec<RunResult>>,
 }
 
@@ -353,6 +355,11 @@ impl Exploration {
         }
     }
 
+    /// Whether children start from their parent's search distribution.
+    fn inherits_search(&self) -> bool {
+        self.config.strategy == Strategy::Cmaes && self.config.cmaes.inherit_search
+    }
+
     /// This generation's jobs: the initial structure in generation 0 (and in a restart),
     /// then one child of every individual, mutated with the generation's exploration
     /// stream.
@@ -373,6 +380,7 @@ impl Exploration {
                 OpenJob {
                     parent: None,
                     genome: self.initial.clone(),
+                    start: None,
                     results: None,
                 },
             );
@@ -385,21 +393,28 @@ impl Exploration {
             );
             let settings = self.config.mutation_settings();
             let rate = self.config.structural_mutation_rate;
-            let parents: Vec<(u64, Genome)> = self
+            let parents: Vec<(u64, Genome, Option<SearchState>)> = self
                 .population
                 .iter()
-                .map(|p| (p.id, p.genome.clone()))
+                .map(|p| (p.id, p.genome.clone(), p.search.clone()))
                 .collect();
-            for (parent, genome) in parents {
+            let new_step = self.config.cmaes.sigma0_for(true);
+            for (parent, genome, search) in parents {
                 let (child, _) = genome
                     .mutate(rate, &settings, &mut rng)
                     .map_err(|source| ExploreError::Mutation { parent, source })?;
+                let start = self
+                    .inherits_search()
+                    .then_some(search)
+                    .flatten()
+                    .map(|state| state.for_child(&child.weights_from(&genome), new_step));
                 let id = self.take_id();
                 open.insert(
                     id,
                     OpenJob {
                         parent: Some(parent),
                         genome: child,
+                        start,
                         results: None,
                     },
                 );
@@ -415,6 +430,7 @@ impl Exploration {
                 genome: job.genome.clone(),
                 settings: settings.clone(),
                 run_seed: self.config.seed,
+                start: job.start.clone(),
             })
             .collect();
         self.open = Some(open);
@@ -428,6 +444,7 @@ impl Exploration {
         mut results: Vec<RunResult>,
     ) -> Result<(), ExploreError> {
         let runs = self.config.runs_per_individual;
+        let inherits = self.inherits_search();
         let job = self.waiting_job(individual)?;
         let bad = |reason: String| ExploreError::BadResult { individual, reason };
         results.sort_by_key(|r| r.run);
@@ -455,6 +472,20 @@ impl Exploration {
             }
             r.check_trace(weights)
                 .map_err(|reason| bad(format!("run {}: {reason}", r.run)))?;
+            if let Some(search) = &r.search {
+                search.check(weights).map_err(|reason| {
+                    bad(format!("run {}: its search distribution: {reason}", r.run))
+                })?;
+            } else if inherits {
+                return Err(bad(format!(
+                    "run {} returned no search distribution, which cmaes.inherit_search needs",
+                    r.run
+                )));
+            }
+        }
+        if !inherits {
+            // Not asked for: nothing downstream reads it.
+            results.iter_mut().for_each(|r| r.search = None);
         }
         job.results = Some(results);
         Ok(())
@@ -573,6 +604,7 @@ impl Exploration {
                     parent: job.parent,
                     error: r.error,
                     genome,
+                    search: r.search.clone(),
                 });
             }
         }

@@ -5,6 +5,7 @@
 //! travels with it.
 
 mod json;
+mod lineage;
 mod mutate;
 mod validate;
 

@@ -9,12 +9,14 @@ pub mod es;
 pub mod ipop;
 mod normal;
 mod rng_state;
+pub mod search_state;
 pub mod testfn;
 
 pub use cmaes::{Cmaes, CmaesSettings, CmaesSnapshot};
 pub use es::{EsSettings, SelfAdaptiveEs};
 pub use ipop::{Ipop, IpopSettings};
 pub use rng_state::RngState;
+pub use search_state::SearchState;
 
 use serde::{Deserialize, Serialize};
 
@@ -116,6 +118,10 @@ pub enum OptimError {
     /// A snapshot to resume has parts that are malformed or do not fit together.
     #[error("corrupt optimiser snapshot: {0}")]
     CorruptSnapshot(String),
+    /// An inherited search distribution does not fit the start point, or its covariance
+    /// is not positive definite.
+    #[error("the inherited search distribution is unusable: {0}")]
+    BadSearchState(String),
 }
 
 /// The candidates of one iteration: `len()` points of `dim()` coordinates, in one buffer
@@ -211,6 +217,11 @@ pub trait Optimizer {
     fn iterations(&self) -> u64;
     /// Candidates the next `ask` returns.
     fn lambda(&self) -> usize;
+    /// The current search distribution's step size and covariance, for optimisers that
+    /// have one (CMA-ES); a child structure can start from it.
+    fn search_state(&self) -> Option<SearchState> {
+        None
+    }
 }
 
 /// Checks a `tell` before any state changes.

@@ -601,6 +601,7 @@ mod tests {
             genome: Genome::minimal_with(6, 1, config.output_activation).unwrap(),
             settings: ExploitSettings::from_config(&config),
             run_seed: 5,
+            start: None,
         };
         let honest: Vec<RunResult> = (0..3)
             .map(|r| job.run_one(task.as_ref(), r).unwrap())
@@ -672,6 +673,7 @@ mod tests {
             genome: Genome::minimal(10, 3).unwrap(),
             settings: ExploitSettings::from_config(&config),
             run_seed: 5,
+            start: None,
         };
         let honest = vec![job.run_one(task.as_ref(), 0).unwrap()];
         assert_eq!(

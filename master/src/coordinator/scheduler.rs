@@ -438,6 +438,7 @@ mod tests {
             genome: Genome::minimal(2, 1).unwrap(),
             settings: ExploitSettings::from_config(&RunConfig::default()),
             run_seed: 1,
+            start: None,
         }
     }
 
@@ -455,6 +456,7 @@ mod tests {
             best_iteration: 0,
             best_index: 0,
             trace: Vec::new(),
+            search: None,
         }]
     }
 

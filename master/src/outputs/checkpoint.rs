@@ -12,6 +12,7 @@ use eant_common::count::SolutionCounts;
 use eant_common::exploit::TestCounts;
 use eant_common::explore::{Snapshot, Solution};
 use eant_common::genome::Genome;
+use eant_common::optim::SearchState;
 use eant_common::select::Individual;
 use eant_common::task::Fingerprint;
 use eant_common::task::SuccessTest;
@@ -106,6 +107,9 @@ struct SavedIndividual {
     parent: Option<u64>,
     error: f64,
     genome: serde_json::Value,
+    /// The search distribution its children start from (`cmaes.inherit_search`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    search: Option<SearchState>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -193,6 +197,7 @@ impl Checkpoint {
                 error: m.error,
                 genome: serde_json::from_str(&m.genome.to_json())
                     .expect("a genome document is JSON"),
+                search: m.search.clone(),
             })
             .collect();
         let state = SavedState {
@@ -313,12 +318,18 @@ impl Checkpoint {
             .map(|m| {
                 let genome = Genome::from_json(&m.genome.to_string())
                     .map_err(|e| invalid(format!("individual {}: {e}", m.id)))?;
+                if let Some(search) = &m.search {
+                    search.check(genome.weight_count()).map_err(|e| {
+                        invalid(format!("individual {}: its search distribution: {e}", m.id))
+                    })?;
+                }
                 Ok(Individual {
                     id: m.id,
                     generation: m.generation,
                     parent: m.parent,
                     error: m.error,
                     genome,
+                    search: m.search,
                 })
             })
             .collect::<Result<Vec<_>, CheckpointError>>()?;

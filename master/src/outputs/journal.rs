@@ -52,14 +52,17 @@ pub enum JournalError {
 /// only ever reused for the very job it was made by.
 pub fn job_key(job: &ExploitJob) -> String {
     let settings = serde_json::to_string(&job.settings).expect("job settings serialise");
-    Fingerprint::default()
-        .u64(u64::from(job.generation))
+    let mut key = Fingerprint::default();
+    key.u64(u64::from(job.generation))
         .u64(job.individual)
         .u64(job.parent.map_or(u64::MAX, |p| p))
         .u64(job.run_seed)
         .str(&job.genome.to_json())
-        .str(&settings)
-        .hex()
+        .str(&settings);
+    if let Some(start) = &job.start {
+        key.str(&serde_json::to_string(start).expect("a search distribution serialises"));
+    }
+    key.hex()
 }
 
 /// The open generation's journal: the entries read on resume, and the file new ones
@@ -288,6 +291,7 @@ mod tests {
                 ..RunConfig::default()
             }),
             run_seed: 5,
+            start: None,
         }
     }
 

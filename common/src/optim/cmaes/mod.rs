@@ -21,6 +21,7 @@ use super::{
     Best, Candidates, OptimError, Optimizer, Termination, check_fitness, check_start, ranking,
 };
 use crate::detmath::exp;
+use crate::optim::SearchState;
 use crate::simd::Kernel;
 use params::Params;
 
@@ -136,6 +137,29 @@ impl Cmaes {
     fn params_for(n: usize, settings: &CmaesSettings) -> Params {
         let lambda = settings.population.unwrap_or_else(|| default_lambda(n));
         Params::new(n, lambda, settings.lazy_eigen_factor)
+    }
+
+    /// Starts from `state`'s step size and covariance instead of σ₀ and C = I (a child
+    /// continuing its parent's search); before the first `ask`. Refused unless the
+    /// state fits the start point and its covariance is positive definite.
+    pub fn start_from(mut self, state: &SearchState) -> Result<Self, OptimError> {
+        let n = self.params.n;
+        state.check(n).map_err(OptimError::BadSearchState)?;
+        if self.iterations > 0 || self.scratch.asked {
+            return Err(OptimError::BadSearchState(
+                "a run takes its start distribution before its first iteration".into(),
+            ));
+        }
+        self.sigma = state.sigma;
+        self.sigma0 = state.sigma;
+        self.cov = state.full(n);
+        self.decompose();
+        if self.condition == f64::MAX {
+            return Err(OptimError::BadSearchState(
+                "its covariance is not positive definite".into(),
+            ));
+        }
+        Ok(self)
     }
 
     /// Runs the portable loops instead of the widest this CPU has (same results; tests).
@@ -361,5 +385,13 @@ impl Optimizer for Cmaes {
 
     fn lambda(&self) -> usize {
         self.params.lambda
+    }
+
+    fn search_state(&self) -> Option<SearchState> {
+        Some(SearchState::from_upper(
+            self.params.n,
+            self.sigma,
+            &self.cov,
+        ))
     }
 }
