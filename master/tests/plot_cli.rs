@@ -235,6 +235,56 @@ fn a_run_fitted_on_the_training_poses_is_drawn_on_the_937() {
     );
 }
 
+/// A servo6 run is drawn by its champion's e on the 937 `test` poses (held out when it
+/// was fitted to `train`), with the 6-DOF task's own reference lines.
+#[test]
+fn a_servo6_run_is_drawn_on_its_test_poses_with_its_own_references() {
+    let dir = run_dir("servo6", "cmaes", &[]);
+    std::fs::write(dir.join("config.toml"), "task = \"servo6\"\n").unwrap();
+    std::fs::write(
+        dir.join("generations.jsonl"),
+        "{\"generation\":0,\"best_error\":900.0,\"champion_heldout_error\":40.0}\n\
+         {\"generation\":1,\"best_error\":800.0,\"champion_heldout_error\":30.0}\n",
+    )
+    .unwrap();
+    let out = std::env::temp_dir().join(format!("eant-plot-servo6-{}.svg", std::process::id()));
+    let result = master(&[
+        "plot",
+        dir.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let (texts, _) = read_svg(&out);
+    assert!(
+        texts.iter().any(|t| t.ends_with("fitted on servo6 train)")),
+        "{texts:?}"
+    );
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.contains("6-DOF error on the 937 test poses")),
+        "{texts:?}"
+    );
+    // The held-out errors (30 to 40) set the axis, not the fitted ones (800 to 900);
+    // the best classic controller's line (95.48) is off the scale above.
+    let values = y_ticks(&out);
+    assert!(
+        values.iter().all(|v| (20.0..=50.0).contains(v)),
+        "{values:?}"
+    );
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.starts_with("jacobian_mean on test (95.48)")),
+        "{texts:?}"
+    );
+}
+
 #[test]
 fn bad_run_directories_are_named() {
     let out = std::env::temp_dir().join(format!("eant-plot-bad-{}.svg", std::process::id()));
@@ -559,7 +609,7 @@ fn mixed_or_unknown_tasks_are_refused_by_name() {
     ]);
     assert!(
         err.contains("\"mountain_car\"")
-            && err.contains("servo3 and the pole tasks sp, dpv and dpnv"),
+            && err.contains("servo3, servo6 and the pole tasks sp, dpv and dpnv"),
         "{err}"
     );
 }

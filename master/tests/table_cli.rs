@@ -267,6 +267,36 @@ fn pole_runs_have_a_table_of_their_own() {
 
 /// servo3 and pole runs do not share a table; a task the tool does not read is refused
 /// naming those it does.
+/// A servo6 run's rows read its `train` (2000) and `test` (937) sets into the same
+/// columns, labelled with the task's own set names; it is not tabulated with servo3.
+#[test]
+fn servo6_rows_name_their_sets_and_do_not_mix_with_servo3() {
+    let train = run_dir("servo6-train", "task = \"servo6\"\n");
+    let test = run_dir(
+        "servo6-test",
+        "task = \"servo6\"\n[servo6]\nfitness_set = \"test\"\n",
+    );
+    let text = stdout_of(&["table", train.to_str().unwrap(), test.to_str().unwrap()]);
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows.len(), 2 + 2, "{text}");
+    // Fitted on train (the default): best error 600 is e (2000), 300 held out e (937).
+    assert!(
+        rows[2].contains("| servo6 train | 300.00 | 600.00 |") && rows[2].contains("| +7 % |"),
+        "{text}"
+    );
+    assert!(
+        rows[3].contains("| servo6 test | 600.00 | 300.00 |"),
+        "{text}"
+    );
+    let servo3 = run_dir("servo3-with-servo6", "");
+    let said = master(&["table", train.to_str().unwrap(), servo3.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    assert!(
+        !said.status.success() && err.contains("a servo6 run") && err.contains("a servo3 run"),
+        "{err}"
+    );
+}
+
 #[test]
 fn servo_and_pole_runs_are_not_tabulated_together() {
     let runs = pole_runs();
@@ -277,7 +307,7 @@ fn servo_and_pole_runs_are_not_tabulated_together() {
         !said.status.success()
             && err.contains("a servo3 run")
             && err.contains("a dpv run")
-            && err.contains("servo3 runs or pole runs"),
+            && err.contains("servo3 runs, servo6 runs or pole"),
         "{err}"
     );
     let other = run_dir("other-task", "task = \"mountain_car\"\n");
@@ -286,7 +316,7 @@ fn servo_and_pole_runs_are_not_tabulated_together() {
     assert!(
         !said.status.success()
             && err.contains("\"mountain_car\"")
-            && err.contains("servo3 and the pole tasks sp, dpv and dpnv"),
+            && err.contains("servo3, servo6 and the pole tasks sp, dpv and dpnv"),
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");

@@ -11,6 +11,7 @@ use eant_common::config::RunConfig;
 use eant_common::pole::{PoleKind, PoleSettings};
 use eant_common::registry::Registry;
 use eant_common::servo::{PoseSet, ServoSettings};
+use eant_common::servo6::PoseSet as Servo6Set;
 
 /// A folder as a run would find it: the one notion of "run folder" behind every tool's
 /// words. A run folder is what `eant-master run --out DIR` writes: `config.toml` first,
@@ -99,13 +100,15 @@ impl RunFolder {
 
 /// The tasks whose runs `plot` and `table` read in full, for the messages that refuse
 /// others.
-pub const SUPPORTED_TASKS: &str = "servo3 and the pole tasks sp, dpv and dpnv";
+pub const SUPPORTED_TASKS: &str = "servo3, servo6 and the pole tasks sp, dpv and dpnv";
 
 /// What a run's lines hold, by its task.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RunTask {
     /// servo3: each champion's e on both pose sets.
     Servo,
+    /// servo6: the same lines, on its `test` (937) and `train` (2000) poses.
+    Servo6,
     /// A pole benchmark: each champion's steps, fitness and success test.
     Pole(PoleKind, PoleSettings),
     /// Another task of this build (e.g. the mountain-car example's): the engine's own
@@ -119,12 +122,40 @@ impl RunTask {
         if config.task == eant_common::servo::TASK_NAME {
             return RunTask::Servo;
         }
+        if config.task == eant_common::servo6::TASK_NAME {
+            return RunTask::Servo6;
+        }
         match PoleKind::from_name(&config.task) {
             // The registry has checked the section already.
             Some(kind) => RunTask::Pole(kind, PoleSettings::of(config).unwrap_or_default()),
             None => RunTask::Other,
         }
     }
+}
+
+impl RunTask {
+    /// Whether the run's lines hold a servo task's errors on its two pose sets.
+    pub fn is_servo(self) -> bool {
+        matches!(self, RunTask::Servo | RunTask::Servo6)
+    }
+
+    /// The name of the pose set a servo run of this task was fitted to.
+    pub fn pose_set_name(self, fitted: PoseSet) -> &'static str {
+        match (self, fitted) {
+            (RunTask::Servo6, PoseSet::Paper937) => "servo6 test",
+            (RunTask::Servo6, PoseSet::Extra2000) => "servo6 train",
+            (_, set) => set.name(),
+        }
+    }
+}
+
+/// The pose set a servo6 run fits to (the registry has checked its section).
+fn servo6_fitness_set(config: &RunConfig) -> Servo6Set {
+    let section = config.sections.get("servo6").cloned().unwrap_or_default();
+    section
+        .try_into::<eant_common::servo6::Servo6Settings>()
+        .map(|s| s.fitness_set)
+        .unwrap_or_default()
 }
 
 /// One point of a traced run: its evaluations, and e on the 937 test poses and on the
@@ -148,7 +179,8 @@ pub struct RunLog {
     /// What the run's lines hold, by its task.
     pub task: RunTask,
     /// The servo task's settings (its defaults for a run on another task): which pose
-    /// set the run was fitted to.
+    /// set the run was fitted to. A servo6 run's `test` set is read as the 937 and its
+    /// `train` set as the 2000, which they are in size and role.
     pub servo: ServoSettings,
     /// The path of the directory's `generations.jsonl`.
     pub log_path: PathBuf,
@@ -182,7 +214,16 @@ impl RunLog {
             .config_from_toml(&config_text, None)
             .with_context(|| format!("{}", config_path.display()))?;
         let task = RunTask::of(&config);
-        let servo = ServoSettings::of(&config).unwrap_or_default();
+        let servo = match task {
+            RunTask::Servo6 => ServoSettings {
+                fitness_set: match servo6_fitness_set(&config) {
+                    Servo6Set::Test => PoseSet::Paper937,
+                    Servo6Set::Train => PoseSet::Extra2000,
+                },
+                ..ServoSettings::default()
+            },
+            _ => ServoSettings::of(&config).unwrap_or_default(),
+        };
         let log_path = dir.join("generations.jsonl");
         let lines = read_jsonl(&log_path)?;
         let name = dir.file_name().map_or_else(
@@ -208,7 +249,7 @@ impl RunLog {
             .with_file_name(crate::outputs::reporter::TRACE_FILE);
         let one_optimisation = self.config.generations == 1 && self.config.runs_per_individual == 1;
         // Only servo traces carry errors on the pose sets.
-        if !one_optimisation || !path.exists() || self.task != RunTask::Servo {
+        if !one_optimisation || !path.exists() || !self.task.is_servo() {
             return Ok(None);
         }
         let mut points = Vec::new();
@@ -318,6 +359,7 @@ mod tests {
             RunTask::Pole(PoleKind::Dpnv, _)
         ));
         assert_eq!(RunTask::of(&config("servo3")), RunTask::Servo);
+        assert_eq!(RunTask::of(&config("servo6")), RunTask::Servo6);
         assert_eq!(RunTask::of(&config("mountain_car")), RunTask::Other);
     }
 }

@@ -67,6 +67,8 @@ pub enum XAxis {
 pub enum Measure {
     /// servo3: the champion's e on the 937 poses; lower is better.
     ServoError,
+    /// servo6: the champion's e on its 937 `test` poses; lower is better.
+    Servo6Error,
     /// sp and dpv: the champion's balancing steps; higher is better.
     Steps,
     /// dpnv: the champion's Gruau fitness; higher is better.
@@ -80,6 +82,7 @@ impl Measure {
     pub fn of(task: RunTask) -> Self {
         match task {
             RunTask::Servo => Measure::ServoError,
+            RunTask::Servo6 => Measure::Servo6Error,
             RunTask::Pole(PoleKind::Dpnv, _) => Measure::GruauFitness,
             RunTask::Pole(PoleKind::Sp | PoleKind::Dpv, _) => Measure::Steps,
             RunTask::Other => Measure::Objective,
@@ -87,13 +90,17 @@ impl Measure {
     }
 
     fn lower_is_better(self) -> bool {
-        matches!(self, Measure::ServoError | Measure::Objective)
+        matches!(
+            self,
+            Measure::ServoError | Measure::Servo6Error | Measure::Objective
+        )
     }
 
     /// The title's words for it.
     fn what(self) -> &'static str {
         match self {
             Measure::ServoError => "error on the 937 paper poses",
+            Measure::Servo6Error => "6-DOF error on the 937 test poses",
             Measure::Steps => "champion's balancing steps",
             Measure::GruauFitness => "champion's Gruau fitness",
             Measure::Objective => "champion's error by the task's objective",
@@ -102,7 +109,7 @@ impl Measure {
 
     fn axis(self) -> &'static str {
         match self {
-            Measure::ServoError => "error e = -fitness",
+            Measure::ServoError | Measure::Servo6Error => "error e = -fitness",
             Measure::Steps => "champion's balancing steps",
             Measure::GruauFitness => "champion's Gruau fitness",
             Measure::Objective => "best error (the task's objective)",
@@ -113,6 +120,7 @@ impl Measure {
     fn runs(self) -> &'static str {
         match self {
             Measure::ServoError => "servo3 runs (error)",
+            Measure::Servo6Error => "servo6 runs (error)",
             Measure::Steps => "sp and dpv runs (balancing steps)",
             Measure::GruauFitness => "dpnv runs (Gruau fitness)",
             Measure::Objective => "runs of one other task (its objective)",
@@ -166,9 +174,10 @@ fn method_label(run: &RunLog) -> String {
 /// a traced servo run of one optimisation (one generation of one run, whose evaluations
 /// are the run's) is drawn from its `trace.jsonl`, every budget a point.
 pub fn curve_of(run: &RunLog, x_axis: XAxis) -> Result<Curve> {
-    let fitted = match run.servo.fitness_set {
-        PoseSet::Paper937 => "",
-        PoseSet::Extra2000 => ", fitted on 2000 poses",
+    let fitted = match (run.task, run.servo.fitness_set) {
+        (RunTask::Servo6, set) => format!(", fitted on {}", run.task.pose_set_name(set)),
+        (_, PoseSet::Paper937) => String::new(),
+        (_, PoseSet::Extra2000) => ", fitted on 2000 poses".into(),
     };
     let trace = match x_axis {
         XAxis::Evaluations => run.trace()?,
@@ -192,7 +201,7 @@ pub fn curve_of(run: &RunLog, x_axis: XAxis) -> Result<Curve> {
     }
     let name = &run.name;
     let detail = match run.task {
-        RunTask::Servo => fitted.to_string(),
+        RunTask::Servo | RunTask::Servo6 => fitted,
         RunTask::Pole(kind, _) => format!(", {}", kind.name()),
         RunTask::Other => String::new(),
     };
@@ -214,7 +223,7 @@ fn generation_points(run: &RunLog, x_axis: XAxis) -> Result<(Points, Points)> {
     for (n, value) in &run.lines {
         let x = value[x_key].as_u64();
         let (column, y, needs) = match Measure::of(run.task) {
-            Measure::ServoError => {
+            Measure::ServoError | Measure::Servo6Error => {
                 let (column, _) = run.error_keys(value);
                 let e = value[column].as_f64().filter(|e| e.is_finite() && *e > 0.0);
                 (column, e, "a positive, finite")

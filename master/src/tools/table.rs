@@ -30,6 +30,9 @@ pub struct Row {
     /// Whether `generation` names the row (a traced run's point within its one
     /// optimisation has none of its own).
     pub from_trace: bool,
+    /// The run's task: servo3, or servo6 (whose `test` and `train` sets are read as
+    /// the 937 and the 2000).
+    pub task: RunTask,
     /// The pose set the run was fitted to.
     pub fitted: PoseSet,
     /// The run's scoring margin while fitting, mm (0: the paper's e).
@@ -73,9 +76,10 @@ impl Row {
                 per_pose(self.test_error, TEST_POSES),
             ),
         };
+        let set = self.task.pose_set_name(self.fitted);
         let fitted = match self.margin {
-            0.0 => self.fitted.name().to_string(),
-            m => format!("{}, margin {m} mm", self.fitted.name()),
+            0.0 => set.to_string(),
+            m => format!("{set}, margin {m} mm"),
         };
         let at = match (self.budget, self.from_trace) {
             (None, _) => format!("generation {}", self.generation),
@@ -139,6 +143,7 @@ pub fn read_rows(run: &RunLog, generations: &[u32], budgets: &[u64]) -> Result<V
             generation: u32::try_from(count("generation")?).with_context(at)?,
             budget: None,
             from_trace: false,
+            task: run.task,
             fitted: run.servo.fitness_set,
             margin: run.servo.fitness_margin,
             test_error: number(test_key)?,
@@ -387,10 +392,12 @@ pub fn table(
     }
     let first = logs.first().context("no run directory to tabulate")?;
     let is_pole = |run: &RunLog| matches!(run.task, RunTask::Pole(..));
-    if let Some(other) = logs.iter().find(|r| is_pole(r) != is_pole(first)) {
+    // Pole runs of any benchmark share a table; a servo table holds one servo task.
+    let kind = |run: &RunLog| if is_pole(run) { None } else { Some(run.task) };
+    if let Some(other) = logs.iter().find(|r| kind(r) != kind(first)) {
         bail!(
-            "{} is a {} run and {} a {} run: a table holds servo3 runs or pole runs (sp, \
-             dpv and dpnv), not both (table reads runs of {SUPPORTED_TASKS})",
+            "{} is a {} run and {} a {} run: a table holds servo3 runs, servo6 runs or pole \
+             runs (sp, dpv and dpnv), one kind (table reads runs of {SUPPORTED_TASKS})",
             first.name,
             first.config.task,
             other.name,
@@ -457,6 +464,7 @@ mod tests {
             generation: 9,
             budget: None,
             from_trace: false,
+            task: RunTask::Servo,
             fitted: PoseSet::Paper937,
             margin: 0.0,
             test_error: 191.31,
