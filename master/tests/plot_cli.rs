@@ -177,23 +177,20 @@ fn figure_3_has_the_curves_the_legend_and_the_reference_lines() {
     }
 }
 
-#[test]
-fn a_run_fitted_on_the_training_poses_is_drawn_on_the_937() {
-    let dir = run_dir("train", "cmaes", &[]);
-    std::fs::write(
-        dir.join("config.toml"),
-        "strategy = \"cmaes\"\n[servo]\nfitness_set = \"extra2000\"\n",
-    )
-    .unwrap();
-    // best_error is on the 2000 poses, above both reference lines; the held-out column
-    // is the champion on the 937, below them.
-    std::fs::write(
-        dir.join("generations.jsonl"),
-        "{\"generation\":0,\"best_error\":6000.0,\"champion_heldout_error\":300.0}\n\
-         {\"generation\":1,\"best_error\":5000.0,\"champion_heldout_error\":250.0}\n",
-    )
-    .unwrap();
-    let out = std::env::temp_dir().join(format!("eant-plot-train-{}.svg", std::process::id()));
+/// Writes two generations of (fitted best_error, champion_heldout_error) into `dir` and
+/// plots it; the figure's path.
+fn plot_fitted_and_held_out(dir: &Path, name: &str, errors: [(f64, f64); 2]) -> PathBuf {
+    let lines: String = errors
+        .iter()
+        .enumerate()
+        .map(|(g, (fitted, held))| {
+            format!(
+                "{{\"generation\":{g},\"best_error\":{fitted:?},\"champion_heldout_error\":{held:?}}}\n"
+            )
+        })
+        .collect();
+    std::fs::write(dir.join("generations.jsonl"), lines).unwrap();
+    let out = std::env::temp_dir().join(format!("eant-plot-{name}-{}.svg", std::process::id()));
     let result = master(&[
         "plot",
         dir.to_str().unwrap(),
@@ -205,6 +202,20 @@ fn a_run_fitted_on_the_training_poses_is_drawn_on_the_937() {
         "{}",
         String::from_utf8_lossy(&result.stderr)
     );
+    out
+}
+
+#[test]
+fn a_run_fitted_on_the_training_poses_is_drawn_on_the_937() {
+    let dir = run_dir("train", "cmaes", &[]);
+    std::fs::write(
+        dir.join("config.toml"),
+        "strategy = \"cmaes\"\n[servo]\nfitness_set = \"extra2000\"\n",
+    )
+    .unwrap();
+    // best_error is on the 2000 poses, above both reference lines; the held-out column
+    // is the champion on the 937, below them.
+    let out = plot_fitted_and_held_out(&dir, "train", [(6000.0, 300.0), (5000.0, 250.0)]);
     let (texts, lines) = read_svg(&out);
     assert!(
         texts
@@ -241,24 +252,7 @@ fn a_run_fitted_on_the_training_poses_is_drawn_on_the_937() {
 fn a_servo6_run_is_drawn_on_its_test_poses_with_its_own_references() {
     let dir = run_dir("servo6", "cmaes", &[]);
     std::fs::write(dir.join("config.toml"), "task = \"servo6\"\n").unwrap();
-    std::fs::write(
-        dir.join("generations.jsonl"),
-        "{\"generation\":0,\"best_error\":900.0,\"champion_heldout_error\":40.0}\n\
-         {\"generation\":1,\"best_error\":800.0,\"champion_heldout_error\":30.0}\n",
-    )
-    .unwrap();
-    let out = std::env::temp_dir().join(format!("eant-plot-servo6-{}.svg", std::process::id()));
-    let result = master(&[
-        "plot",
-        dir.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    let out = plot_fitted_and_held_out(&dir, "servo6", [(900.0, 40.0), (800.0, 30.0)]);
     let (texts, _) = read_svg(&out);
     assert!(
         texts.iter().any(|t| t.ends_with("fitted on servo6 train)")),
