@@ -172,6 +172,16 @@ fn an_unusable_start_is_a_named_error_and_a_run_without_its_distribution_is_refu
 }
 
 #[test]
+fn structures_beyond_the_wire_sized_cap_start_isotropic() {
+    use eant_common::exploit::ExploitSettings;
+    use eant_common::optim::MAX_INHERITED_WEIGHTS;
+    let on = ExploitSettings::from_config(&config(true));
+    assert!(on.keeps_search(MAX_INHERITED_WEIGHTS));
+    assert!(!on.keeps_search(MAX_INHERITED_WEIGHTS + 1));
+    assert!(!ExploitSettings::from_config(&config(false)).keeps_search(10));
+}
+
+#[test]
 fn inheriting_needs_cmaes() {
     let config = RunConfig {
         strategy: Strategy::Es,

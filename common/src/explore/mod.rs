@@ -6,7 +6,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::config::{ConfigError, RunConfig, Strategy};
+use crate::config::{ConfigError, RunConfig};
 use crate::count::{SolutionCounts, first_solution, generation_solution};
 use crate::exploit::{ExploitJob, ExploitSettings, RunResult, TestCounts, TracePoint};
 use crate::genome::{Genome, GenomeError, MutationError};
@@ -355,9 +355,10 @@ impl Exploration {
         }
     }
 
-    /// Whether children start from their parent's search distribution.
-    fn inherits_search(&self) -> bool {
-        self.config.strategy == Strategy::Cmaes && self.config.cmaes.inherit_search
+    /// Whether a structure of `weights` weights keeps its search distribution for its
+    /// children, and starts from its parent's.
+    fn keeps_search(&self, weights: usize) -> bool {
+        ExploitSettings::from_config(&self.config).keeps_search(weights)
     }
 
     /// This generation's jobs: the initial structure in generation 0 (and in a restart),
@@ -403,10 +404,8 @@ impl Exploration {
                 let (child, _) = genome
                     .mutate(rate, &settings, &mut rng)
                     .map_err(|source| ExploreError::Mutation { parent, source })?;
-                let start = self
-                    .inherits_search()
-                    .then_some(search)
-                    .flatten()
+                let start = search
+                    .filter(|_| self.keeps_search(child.weight_count()))
                     .map(|state| state.for_child(&child.weights_from(&genome), new_step));
                 let id = self.take_id();
                 open.insert(
@@ -444,8 +443,9 @@ impl Exploration {
         mut results: Vec<RunResult>,
     ) -> Result<(), ExploreError> {
         let runs = self.config.runs_per_individual;
-        let inherits = self.inherits_search();
+        let settings = ExploitSettings::from_config(&self.config);
         let job = self.waiting_job(individual)?;
+        let inherits = settings.keeps_search(job.genome.weight_count());
         let bad = |reason: String| ExploreError::BadResult { individual, reason };
         results.sort_by_key(|r| r.run);
         if results.len() != runs || results.iter().enumerate().any(|(i, r)| r.run as usize != i) {

@@ -16,7 +16,7 @@ pub use cmaes::{Cmaes, CmaesSettings, CmaesSnapshot};
 pub use es::{EsSettings, SelfAdaptiveEs};
 pub use ipop::{Ipop, IpopSettings};
 pub use rng_state::RngState;
-pub use search_state::SearchState;
+pub use search_state::{MAX_INHERITED_WEIGHTS, SearchState};
 
 use serde::{Deserialize, Serialize};
 

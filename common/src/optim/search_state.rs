@@ -4,6 +4,11 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The largest structure whose search distribution is kept and inherited: its
+/// covariance, 1024 · 1025 / 2 numbers (4 MiB), fits a wire message with room to spare.
+/// A larger child starts isotropic, as without inheritance.
+pub const MAX_INHERITED_WEIGHTS: usize = 1024;
+
 /// The step size σ and covariance C of a search distribution over n weights; its
 /// mean is the individual's weights, kept elsewhere.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
