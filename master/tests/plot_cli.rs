@@ -251,11 +251,18 @@ fn a_run_fitted_on_the_training_poses_is_drawn_on_the_937() {
 #[test]
 fn a_servo6_run_is_drawn_on_its_test_poses_with_its_own_references() {
     let dir = run_dir("servo6", "cmaes", &[]);
-    std::fs::write(dir.join("config.toml"), "task = \"servo6\"\n").unwrap();
+    std::fs::write(
+        dir.join("config.toml"),
+        "task = \"servo6\"\ninitial_hidden = 16\ngenerations = 1\n",
+    )
+    .unwrap();
     let out = plot_fitted_and_held_out(&dir, "servo6", [(900.0, 40.0), (800.0, 30.0)]);
     let (texts, _) = read_svg(&out);
     assert!(
-        texts.iter().any(|t| t.ends_with("fitted on servo6 train)")),
+        texts
+            .iter()
+            .any(|t| t.starts_with("CMA-ES, fixed 10-16-6 (")
+                && t.ends_with("fitted on servo6 train)")),
         "{texts:?}"
     );
     assert!(

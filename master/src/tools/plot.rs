@@ -162,9 +162,11 @@ pub struct Figure {
 
 fn method_label(run: &RunLog) -> String {
     let config = &run.config;
+    // Both servo tasks have 10 inputs; servo6 moves in 6 DOF.
+    let outputs = if run.task == RunTask::Servo6 { 6 } else { 3 };
     match (config.initial_hidden, config.generations, config.strategy) {
-        (Some(0), 1, _) => "CMA-ES, fixed linear 10-3".into(),
-        (Some(h), 1, _) => format!("CMA-ES, fixed 10-{h}-3"),
+        (Some(0), 1, _) => format!("CMA-ES, fixed linear 10-{outputs}"),
+        (Some(h), 1, _) => format!("CMA-ES, fixed 10-{h}-{outputs}"),
         (_, _, Strategy::Cmaes) => "CMA-ES EANT".into(),
         (_, _, Strategy::Es) => "EANT (ES)".into(),
     }
