@@ -187,8 +187,8 @@ fn the_grown_preset_starts_as_the_fixed_baseline_and_then_searches_structure() {
     assert!(grown.trace_runs && grown.mutation.add_subnetwork);
 }
 
-/// The 6-DOF presets: the fixed 10-8-6 baseline, and EANT grown from it, both fitted to
-/// `train` with `test` held out.
+/// The 6-DOF presets: the fixed 10-16-6 baseline, and EANT grown from it with inherited
+/// search distributions, both fitted to `train` with `test` held out, at one budget.
 #[test]
 fn the_servo6_presets_fit_to_train_and_the_grown_one_starts_as_the_baseline() {
     use eant_common::servo6::{PoseSet as Servo6Set, Servo6Settings};
@@ -202,48 +202,86 @@ fn the_servo6_presets_fit_to_train_and_the_grown_one_starts_as_the_baseline() {
         assert_eq!(settings(config).fitness_set, Servo6Set::Train);
         assert!(config.trace_runs);
     }
-    assert_eq!((fixed.initial_hidden, fixed.generations), (Some(8), 1));
-    assert_eq!(fixed.cmaes.max_fevals, 1_000_000);
+    assert_eq!((fixed.initial_hidden, fixed.generations), (Some(16), 1));
+    // Generation 0 of the grown run is the fixed run's first half, on the same stream;
+    // its one child spends the other half.
     assert_eq!(grown.initial_hidden, fixed.initial_hidden);
     assert_eq!(grown.cmaes.sigma0, fixed.cmaes.sigma0);
-    assert_eq!(grown.cmaes.max_fevals, fixed.cmaes.max_fevals);
     assert_eq!(grown.seed, fixed.seed);
-    assert!(grown.generations > 1 && grown.max_total_fevals == Some(3_000_000));
+    assert_eq!(2 * grown.cmaes.max_fevals, fixed.cmaes.max_fevals);
+    assert_eq!((grown.generations, grown.runs_per_individual), (2, 1));
+    assert!(grown.cmaes.inherit_search);
 }
 
-/// The 6-DOF champions of EXPERIMENTS.md ("6-DOF visual servoing", tuning seed 101) still
-/// score what is published there, fitted on `train` and held out on `test`.
+/// The 6-DOF champions of EXPERIMENTS.md ("6-DOF visual servoing") still score what
+/// `servo6/scores.json` says on both pose sets, and every point of each committed
+/// best-so-far trace (`*.trace.jsonl` beside its run's champion, whose structure the
+/// points share) gives its recorded errors: fitted on `train`, held out on `test`.
 #[test]
-fn the_servo6_tuning_champions_score_what_is_published() {
+fn the_servo6_champions_and_traces_score_what_is_published() {
     use eant_common::genome::Genome;
     use eant_common::servo6::{PoseSet as Servo6Set, Servo6Task};
     use eant_common::task::Task;
 
     let dir =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results/servo6");
-    let (train, test) = (
-        Servo6Task::new(Servo6Set::Train),
-        Servo6Task::new(Servo6Set::Test),
-    );
-    for (file, fitted, held_out) in [
-        ("fixed-h0-s101-1m.json", 73.66, 209.46),
-        ("fixed-h8-s101-1m.json", 6.86, 3.27),
-        ("fixed-h8-s101-2m.json", 6.54, 3.13),
-        ("eant-s101-2m.json", 6.65, 3.17),
-    ] {
-        let text = std::fs::read_to_string(dir.join(file)).unwrap();
-        let genome = Genome::from_json(&text).unwrap_or_else(|e| panic!("{file}: {e}"));
-        for (task, published) in [(&train, fitted), (&test, held_out)] {
-            let error = task
-                .evaluator(&genome)
-                .unwrap()
-                .error(&genome.weights())
-                .unwrap();
+    let sets = [
+        ("train", Servo6Task::new(Servo6Set::Train)),
+        ("test", Servo6Task::new(Servo6Set::Test)),
+    ];
+    let score = |genome: &Genome, task: &Servo6Task| {
+        task.evaluator(genome)
+            .unwrap()
+            .error(&genome.weights())
+            .unwrap()
+    };
+    let read_genome = |file: &str| {
+        Genome::from_json(&std::fs::read_to_string(dir.join(file)).unwrap())
+            .unwrap_or_else(|e| panic!("{file}: {e}"))
+    };
+    let scores: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("scores.json")).unwrap()).unwrap();
+    let published = scores.as_object().unwrap();
+    assert!(published.len() >= 10, "{published:?}");
+    for (file, expected) in published {
+        let genome = read_genome(file);
+        for (set, task) in &sets {
+            let (error, want) = (score(&genome, task), expected[set].as_f64().unwrap());
             assert!(
-                (error - published).abs() < 0.005,
-                "{file} on {}: {error}, published {published}",
-                task.set()
+                (error - want).abs() <= 1e-9 * want,
+                "{file} on {set}: {error} vs {want}"
             );
         }
     }
+    let mut traces = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        let Some(stem) = name.strip_suffix(".trace.jsonl") else {
+            continue;
+        };
+        traces += 1;
+        let champion = read_genome(&format!("{stem}.json"));
+        let text = std::fs::read_to_string(dir.join(&name)).unwrap();
+        let mut last = None;
+        for line in text.lines() {
+            let point: serde_json::Value = serde_json::from_str(line).unwrap();
+            let weights: Vec<f64> = serde_json::from_value(point["weights"].clone()).unwrap();
+            let genome = champion.with_weights(&weights).unwrap();
+            for (key, (_, task)) in ["error", "heldout_error"].iter().zip(&sets) {
+                let (error, want) = (score(&genome, task), point[key].as_f64().unwrap());
+                assert!(
+                    (error - want).abs() <= 1e-9 * want,
+                    "{name} at {}: {key} {error} vs {want}",
+                    point["fevals"]
+                );
+            }
+            last = Some(weights);
+        }
+        assert_eq!(
+            last,
+            Some(champion.weights()),
+            "{name} ends at its champion"
+        );
+    }
+    assert!(traces >= 2, "the fixed baselines' traces are committed");
 }
