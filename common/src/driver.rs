@@ -398,13 +398,16 @@ impl JobRunner for ThreadPool<'_> {
             .iter()
             .map(|job| vec![None; job.settings.runs])
             .collect();
+        // Threads the runs leave idle evaluate candidates within a run.
+        let per_run = (self.threads / work.len().max(1)).max(1);
+        let never_cancel = std::sync::atomic::AtomicBool::new(false);
         let results = crate::pool::run_indexed_until(
             work.len(),
             self.threads,
             stop,
             |item| {
                 let (job, run) = work[item];
-                jobs[job].run_one(task, run)
+                jobs[job].run_one_on(task, run, per_run, &never_cancel)
             },
             |item, result| {
                 ended += 1;

@@ -20,4 +20,5 @@ pub mod select;
 pub mod servo;
 pub mod servo6;
 pub mod simd;
+pub mod split_eval;
 pub mod task;

@@ -64,7 +64,9 @@ pub struct SuccessTest {
     pub steps: u64,
 }
 
-/// Evaluates one genome's structure for many weight vectors, reusing its buffers.
+/// Evaluates one genome's structure for many weight vectors, reusing its buffers. An
+/// error depends on the weights alone, not on earlier calls: a run may build several
+/// evaluators of one structure and give each a share of its candidates.
 pub trait Evaluator {
     /// Number of weights `error` expects (the genome's optimisable weights).
     fn param_count(&self) -> usize;
