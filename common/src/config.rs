@@ -113,6 +113,11 @@ pub struct CmaesConfig {
     /// `child_sigma0` (else `sigma0`), removed weights are dropped. Off: the paper's
     /// fresh start at every structure.
     pub inherit_search: bool,
+    /// With `inherit_search`: a child whose parent's run ended with a median weight step
+    /// σ·√Cᵢᵢ below `child_sigma0` (else `sigma0`) starts with σ raised to make it that,
+    /// its covariance's shape kept. A stalled parent's steps have shrunk to nothing, and
+    /// its children would otherwise only polish its optimum. Off: σ is the parent's.
+    pub inherit_step_floor: bool,
     /// Evaluation budget of one optimisation run.
     pub max_fevals: u64,
     /// A budget that grows with the structure: a run of n weights gets
@@ -135,6 +140,7 @@ impl Default for CmaesConfig {
             sigma0: 0.1,
             child_sigma0: None,
             inherit_search: false,
+            inherit_step_floor: false,
             max_fevals: 10_000,
             fevals_per_weight: 0,
             population: None,
@@ -531,6 +537,12 @@ impl RunConfig {
             return Err(ConfigError::Unsupported {
                 key: "cmaes.inherit_search",
                 reason: "only CMA-ES has a search distribution to inherit; set strategy = \"cmaes\"",
+            });
+        }
+        if c.inherit_step_floor && !c.inherit_search {
+            return Err(ConfigError::Unsupported {
+                key: "cmaes.inherit_step_floor",
+                reason: "it raises an inherited step size; set cmaes.inherit_search = true",
             });
         }
         check_at_least("cmaes.max_fevals", c.max_fevals, 1, "[1, ∞)")?;

@@ -190,3 +190,72 @@ fn inheriting_needs_cmaes() {
     let err = config.validate().unwrap_err();
     assert!(err.to_string().contains("cmaes.inherit_search"), "{err}");
 }
+
+/// `inherit_step_floor`: a child of a parent whose steps shrank below `child_sigma0`
+/// starts with σ raised so that the parent's median step is `child_sigma0`, C kept;
+/// without the floor σ is the parent's. The key needs `inherit_search`.
+#[test]
+fn the_step_floor_raises_a_narrowed_parents_sigma_for_its_children() {
+    let floored = |floor: bool| RunConfig {
+        cmaes: CmaesConfig {
+            inherit_step_floor: floor,
+            // Far above where 400 evaluations leave the parent's steps.
+            child_sigma0: Some(0.5),
+            ..config(true).cmaes
+        },
+        ..config(true)
+    };
+    let children = |floor: bool| {
+        let mut exploration = Exploration::new(floored(floor), initial()).unwrap();
+        finish(&mut exploration);
+        let parents = exploration.population().to_vec();
+        let jobs = exploration.jobs_for_generation().unwrap();
+        (parents, jobs)
+    };
+    let (parents, plain) = children(false);
+    let (same_parents, raised) = children(true);
+    assert_eq!(parents, same_parents, "generation 0 does not see the key");
+    assert_eq!(plain.len(), raised.len());
+    for (plain, raised) in plain.iter().zip(&raised) {
+        let parent = parents.iter().find(|p| Some(p.id) == plain.parent).unwrap();
+        let inherited = parent.search.as_ref().unwrap();
+        let median = inherited.median_step(parent.genome.weight_count());
+        assert!(median < 0.5, "the parent's median step {median}");
+        let (a, b) = (
+            plain.start.as_ref().unwrap(),
+            raised.start.as_ref().unwrap(),
+        );
+        assert_eq!(a.sigma, inherited.sigma);
+        let expected = inherited.sigma * (0.5 / median);
+        assert!(
+            (b.sigma - expected).abs() <= 1e-12 * expected,
+            "{} vs {expected}",
+            b.sigma
+        );
+        // Kept weights keep their covariance entries; the new ones still step 0.5.
+        let from = raised.genome.weights_from(&parent.genome);
+        for (k, p) in from.iter().enumerate() {
+            match p {
+                Some(i) => assert_eq!(b.get(k, k), inherited.get(*i, *i)),
+                None => assert!((b.sigma * b.get(k, k).sqrt() - 0.5).abs() < 1e-12),
+            }
+        }
+        assert_ne!(
+            plain.run_one(&TASK, 0).unwrap(),
+            raised.run_one(&TASK, 0).unwrap()
+        );
+    }
+
+    let without = RunConfig {
+        cmaes: CmaesConfig {
+            inherit_search: false,
+            ..floored(true).cmaes
+        },
+        ..floored(true)
+    };
+    let err = without.validate().unwrap_err();
+    assert!(
+        err.to_string().contains("cmaes.inherit_step_floor"),
+        "{err}"
+    );
+}

@@ -246,6 +246,8 @@ pub fn settings_from_wire(s: &v1::ExploitSettings) -> Result<ExploitSettings, Wi
             tol_x: cmaes.tol_x,
             max_condition: cmaes.max_condition,
             inherit_search: cmaes.inherit_search,
+            // The master's alone: it shapes a child's start, which travels as Job.start.
+            inherit_step_floor: false,
         },
         es: EsConfig {
             sigma0: es.sigma0,

@@ -400,13 +400,21 @@ impl Exploration {
                 .map(|p| (p.id, p.genome.clone(), p.search.clone()))
                 .collect();
             let new_step = self.config.cmaes.sigma0_for(true);
+            let step_floor = self.config.cmaes.inherit_step_floor;
             for (parent, genome, search) in parents {
                 let (child, _) = genome
                     .mutate(rate, &settings, &mut rng)
                     .map_err(|source| ExploreError::Mutation { parent, source })?;
                 let start = search
                     .filter(|_| self.keeps_search(child.weight_count()))
-                    .map(|state| state.for_child(&child.weights_from(&genome), new_step));
+                    .map(|state| {
+                        let state = if step_floor {
+                            state.with_median_step_at_least(genome.weight_count(), new_step)
+                        } else {
+                            state
+                        };
+                        state.for_child(&child.weights_from(&genome), new_step)
+                    });
                 let id = self.take_id();
                 open.insert(
                     id,

@@ -88,6 +88,30 @@ impl SearchState {
         Ok(())
     }
 
+    /// The median over the weights of their steps σ·√Cᵢᵢ (n ≥ 1 weights).
+    pub fn median_step(&self, n: usize) -> f64 {
+        let mut steps: Vec<f64> = (0..n).map(|i| self.sigma * self.get(i, i).sqrt()).collect();
+        steps.sort_by(f64::total_cmp);
+        steps[n / 2]
+    }
+
+    /// This distribution with σ raised, when needed, so that its median step is at least
+    /// `step`; C, and so the distribution's shape, unchanged. A run that stalled ends
+    /// with steps far below any useful restart's, and a child that kept them would only
+    /// polish its parent's optimum.
+    pub fn with_median_step_at_least(&self, n: usize, step: f64) -> SearchState {
+        let median = self.median_step(n);
+        let sigma = if median < step {
+            self.sigma * (step / median)
+        } else {
+            self.sigma
+        };
+        SearchState {
+            sigma,
+            covariance: self.covariance.clone(),
+        }
+    }
+
     /// The distribution a child starts from, whose weight k is the parent's weight
     /// `from_parent[k]` or new (`None`): the parent's σ, and its covariance among the
     /// kept weights (a principal submatrix, so still positive definite); a new weight
@@ -151,6 +175,19 @@ mod tests {
         assert_eq!(child.get(0, 1), 0.0);
         assert_eq!(child.get(1, 2), 0.0);
         assert_eq!(child.check(3), Ok(()));
+    }
+
+    #[test]
+    fn a_floor_on_the_median_step_rescales_sigma_and_keeps_the_shape() {
+        // Steps 0.5 · (2, 3, 4): median 1.5.
+        let s = three();
+        assert_eq!(s.median_step(3), 1.5);
+        let raised = s.with_median_step_at_least(3, 6.0);
+        assert_eq!(raised.sigma, 2.0);
+        assert_eq!(raised.covariance, s.covariance);
+        assert_eq!(raised.median_step(3), 6.0);
+        assert_eq!(s.with_median_step_at_least(3, 1.5), s);
+        assert_eq!(s.with_median_step_at_least(3, 0.1), s);
     }
 
     #[test]
