@@ -259,3 +259,48 @@ fn the_step_floor_raises_a_narrowed_parents_sigma_for_its_children() {
         "{err}"
     );
 }
+
+/// A parent whose run ended with a covariance rounded indefinite (as CMA-ES's condition
+/// stop leaves it) or far too ill-conditioned still has children that run: their start
+/// is raised to a condition of at most `max_condition` / 10⁴. (A run on such a start
+/// used to fail the whole EANT run: "its covariance is not positive definite".)
+#[test]
+fn a_parent_ended_with_an_indefinite_covariance_still_has_children_that_run() {
+    let mut exploration = Exploration::new(config(true), initial()).unwrap();
+    for job in exploration.jobs_for_generation().unwrap() {
+        let mut results = job.run_all(&TASK, 1).unwrap();
+        let n = job.genome.weight_count();
+        for result in &mut results {
+            // C = I but for C₀₁ = 1 + 10⁻⁹: eigenvalues 2 + 10⁻⁹ and −10⁻⁹.
+            let mut full = SearchState::isotropic(n, 0.01).full(n);
+            full[n] = 1.0 + 1e-9;
+            full[1] = 1.0 + 1e-9;
+            result.search = Some(SearchState::from_upper(n, 0.01, &full));
+        }
+        exploration.accept(job.individual, results).unwrap();
+    }
+    exploration.finish_generation().unwrap();
+    let parents = exploration.population().to_vec();
+    let children = exploration.jobs_for_generation().unwrap();
+    assert!(!children.is_empty());
+    for child in &children {
+        let start = child.start.as_ref().expect("the child still inherits");
+        assert_eq!(start.sigma, 0.01);
+        child
+            .run_one(&TASK, 0)
+            .expect("the child's run starts and ends");
+        // The start as inherited, without the repair, is what a run refuses.
+        let parent = parents.iter().find(|p| Some(p.id) == child.parent).unwrap();
+        let raw = parent
+            .search
+            .as_ref()
+            .unwrap()
+            .for_child(&child.genome.weights_from(&parent.genome), 0.05);
+        let unrepaired = ExploitJob {
+            start: Some(raw),
+            ..child.clone()
+        };
+        let err = unrepaired.run_one(&TASK, 0).unwrap_err();
+        assert!(err.to_string().contains("not positive definite"), "{err}");
+    }
+}

@@ -401,19 +401,25 @@ impl Exploration {
                 .collect();
             let new_step = self.config.cmaes.sigma0_for(true);
             let step_floor = self.config.cmaes.inherit_step_floor;
+            // Four decades below the condition that stops a run, so that a child of a
+            // parent stopped there can still move (and a covariance rounded indefinite
+            // there becomes usable).
+            let condition_limit = (self.config.cmaes.max_condition / 1e4).max(1.0);
             for (parent, genome, search) in parents {
                 let (child, _) = genome
                     .mutate(rate, &settings, &mut rng)
                     .map_err(|source| ExploreError::Mutation { parent, source })?;
                 let start = search
                     .filter(|_| self.keeps_search(child.weight_count()))
-                    .map(|state| {
+                    .and_then(|state| {
                         let state = if step_floor {
                             state.with_median_step_at_least(genome.weight_count(), new_step)
                         } else {
                             state
                         };
-                        state.for_child(&child.weights_from(&genome), new_step)
+                        state
+                            .for_child(&child.weights_from(&genome), new_step)
+                            .with_condition_at_most(child.weight_count(), condition_limit)
                     });
                 let id = self.take_id();
                 open.insert(

@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::simd::Kernel;
+
 /// The largest structure whose search distribution is kept and inherited: its
 /// covariance, 1024 · 1025 / 2 numbers (4 MiB), fits a wire message with room to spare.
 /// A larger child starts isotropic, as without inheritance.
@@ -112,6 +114,43 @@ impl SearchState {
         }
     }
 
+    /// This distribution with C's eigenvalues raised, where needed, to at least the
+    /// largest over `max_condition`, its eigenvectors kept; unchanged (bit for bit) when
+    /// C is already that well conditioned. None if C has a non-finite entry or no
+    /// positive eigenvalue.
+    pub fn with_condition_at_most(&self, n: usize, max_condition: f64) -> Option<SearchState> {
+        let cov = self.full(n);
+        let (mut values, mut vectors) = (vec![0.0; n], vec![0.0; n * n]);
+        let mut work = super::eigen::EigenWork::default();
+        if !super::eigen::symmetric_eigen(Kernel::Auto, &cov, &mut values, &mut vectors, &mut work)
+        {
+            return None;
+        }
+        let largest = values.iter().copied().fold(0.0f64, f64::max);
+        let floor = largest / max_condition;
+        if largest <= 0.0 {
+            return None;
+        }
+        if values.iter().all(|&v| v >= floor) {
+            return Some(self.clone());
+        }
+        let raised: Vec<f64> = values.iter().map(|&v| v.max(floor)).collect();
+        // C = Σ_k λ_k b_k b_kᵀ, packed column by column.
+        let mut covariance = Vec::with_capacity(n * (n + 1) / 2);
+        for j in 0..n {
+            for i in 0..=j {
+                let c: f64 = (0..n)
+                    .map(|k| raised[k] * vectors[k * n + i] * vectors[k * n + j])
+                    .sum();
+                covariance.push(c);
+            }
+        }
+        Some(SearchState {
+            sigma: self.sigma,
+            covariance,
+        })
+    }
+
     /// The distribution a child starts from, whose weight k is the parent's weight
     /// `from_parent[k]` or new (`None`): the parent's σ, and its covariance among the
     /// kept weights (a principal submatrix, so still positive definite); a new weight
@@ -188,6 +227,42 @@ mod tests {
         assert_eq!(raised.median_step(3), 6.0);
         assert_eq!(s.with_median_step_at_least(3, 1.5), s);
         assert_eq!(s.with_median_step_at_least(3, 0.1), s);
+    }
+
+    #[test]
+    fn an_ill_conditioned_or_rounding_indefinite_covariance_is_raised_to_the_limit() {
+        let s = three();
+        assert_eq!(
+            s.with_condition_at_most(3, 1e10),
+            Some(s.clone()),
+            "untouched"
+        );
+        // Eigenvalues 1, 1e-16 and -1e-17 (rounded indefinite) along a rotated basis.
+        let (c, si) = (0.6, 0.8);
+        let basis = [[c, si, 0.0], [-si, c, 0.0], [0.0, 0.0, 1.0]];
+        let values = [1.0, 1e-16, -1e-17];
+        let mut full = vec![0.0; 9];
+        for j in 0..3 {
+            for i in 0..3 {
+                full[j * 3 + i] = (0..3).map(|k| values[k] * basis[k][i] * basis[k][j]).sum();
+            }
+        }
+        let bad = SearchState::from_upper(3, 0.5, &full);
+        let fixed = bad.with_condition_at_most(3, 1e10).unwrap();
+        assert_eq!(fixed.sigma, 0.5);
+        // The largest eigenvalue's direction keeps its variance, the others get 1e-10.
+        let along = |s: &SearchState, v: [f64; 3]| -> f64 {
+            (0..3)
+                .map(|i| (0..3).map(|j| v[i] * s.get(i, j) * v[j]).sum::<f64>())
+                .sum()
+        };
+        assert!((along(&fixed, basis[0]) - 1.0).abs() < 1e-12);
+        for k in [1, 2] {
+            assert!((along(&fixed, basis[k]) - 1e-10).abs() < 1e-13, "{k}");
+        }
+        let mut nan = three();
+        nan.covariance[1] = f64::NAN;
+        assert_eq!(nan.with_condition_at_most(3, 1e10), None);
     }
 
     #[test]
