@@ -110,34 +110,23 @@ impl Evaluator for SplitEvaluator<'_> {
             return self.own.errors(candidates, errors);
         }
         let per_part = count.div_ceil(parts);
-        let share = |part: usize| {
+        // Share `part`'s candidates, laid end to end.
+        let points = |part: usize| -> Vec<f64> {
             let start = part * per_part;
-            start..(start + per_part).min(count)
-        };
-        let mut sent = Vec::with_capacity(parts - 1);
-        for (part, helper) in (1..parts).zip(&self.helpers) {
-            let points: Vec<f64> = share(part)
+            (start..(start + per_part).min(count))
                 .flat_map(|k| candidates.get(k).iter().copied())
-                .collect();
-            sent.push(helper.send.send(points).is_ok());
-        }
-        let own_points: Vec<f64> = share(0)
-            .flat_map(|k| candidates.get(k).iter().copied())
+                .collect()
+        };
+        let sent: Vec<bool> = (1..parts)
+            .zip(&self.helpers)
+            .map(|(part, helper)| helper.send.send(points(part)).is_ok())
             .collect();
-        let mut results = vec![evaluate_share(self.own, own_points, errors)];
+        let mut results = vec![evaluate_share(self.own, points(0), errors)];
         for ((part, helper), was_sent) in (1..parts).zip(&self.helpers).zip(sent) {
-            let received = if was_sent {
-                helper.receive.recv().ok()
-            } else {
-                None
-            };
-            results.push(received.unwrap_or_else(|| {
-                // A helper that is gone (it panicked): its share is done here instead.
-                let points = share(part)
-                    .flat_map(|k| candidates.get(k).iter().copied())
-                    .collect();
-                evaluate_share(self.own, points, errors)
-            }));
+            let received = was_sent.then(|| helper.receive.recv().ok()).flatten();
+            // A helper that is gone (it panicked): its share is done here instead.
+            results
+                .push(received.unwrap_or_else(|| evaluate_share(self.own, points(part), errors)));
         }
         let stop_at_zero = self.success_rule() == SuccessRule::ZeroError;
         errors.clear();

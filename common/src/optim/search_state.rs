@@ -127,10 +127,10 @@ impl SearchState {
             return None;
         }
         let largest = values.iter().copied().fold(0.0f64, f64::max);
-        let floor = largest / max_condition;
         if largest <= 0.0 {
             return None;
         }
+        let floor = largest / max_condition;
         if values.iter().all(|&v| v >= floor) {
             return Some(self.clone());
         }
