@@ -80,6 +80,10 @@ pub struct MutationOperators {
     pub add_bias: bool,
     /// Crossover between structures. Not implemented: `true` is refused.
     pub crossover: bool,
+    /// Every child keeps its parent's structure and weights (the operators above are
+    /// then unused), so each generation restarts the optimisation around its parents'
+    /// best weights: the control that tells what structural change adds to a restart.
+    pub keep_structure: bool,
 }
 
 impl Default for MutationOperators {
@@ -91,6 +95,7 @@ impl Default for MutationOperators {
             remove_connection: false,
             add_bias: false,
             crossover: false,
+            keep_structure: false,
         }
     }
 }
@@ -505,7 +510,8 @@ impl RunConfig {
                 reason: "crossover is not implemented; set it to false",
             });
         }
-        if !(ops.add_subnetwork
+        if !(ops.keep_structure
+            || ops.add_subnetwork
             || ops.add_forward_jumper
             || ops.add_recurrent_jumper
             || ops.remove_connection

@@ -405,10 +405,16 @@ impl Exploration {
             // parent stopped there can still move (and a covariance rounded indefinite
             // there becomes usable).
             let condition_limit = (self.config.cmaes.max_condition / 1e4).max(1.0);
+            let keep_structure = self.config.mutation.keep_structure;
             for (parent, genome, search) in parents {
-                let (child, _) = genome
-                    .mutate(rate, &settings, &mut rng)
-                    .map_err(|source| ExploreError::Mutation { parent, source })?;
+                let child = if keep_structure {
+                    genome.clone()
+                } else {
+                    genome
+                        .mutate(rate, &settings, &mut rng)
+                        .map_err(|source| ExploreError::Mutation { parent, source })?
+                        .0
+                };
                 let start = search
                     .filter(|_| self.keeps_search(child.weight_count()))
                     .and_then(|state| {
