@@ -285,3 +285,54 @@ fn the_servo6_champions_and_traces_score_what_is_published() {
     }
     assert!(traces >= 2, "the fixed baselines' traces are committed");
 }
+
+/// EXPERIMENTS.md, "Pruning, measured offline": zeroing the 14 smallest-magnitude
+/// weights (5 %) of each 10-16-6 at its 1 M trace point multiplies its fitted error by
+/// 8–34, so magnitude pruning would cost far more than the dimensions it saves.
+#[test]
+fn pruning_the_smallest_weights_of_the_servo6_baseline_costs_what_is_published() {
+    use eant_common::genome::Genome;
+    use eant_common::servo6::{PoseSet as Servo6Set, Servo6Task};
+    use eant_common::task::Task;
+
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results/servo6");
+    let train = Servo6Task::new(Servo6Set::Train);
+    // Seed, the fitted error at 1 M, then with the 14 smallest weights zeroed (rounded
+    // as published).
+    for (seed, at_1m, pruned) in [
+        (1, 6.2936, 97.952),
+        (2, 5.8220, 52.690),
+        (3, 5.6219, 193.818),
+    ] {
+        let stem = format!("fixed-h16-s{seed}");
+        let champion =
+            Genome::from_json(&std::fs::read_to_string(dir.join(format!("{stem}.json"))).unwrap())
+                .unwrap();
+        let trace = std::fs::read_to_string(dir.join(format!("{stem}.trace.jsonl"))).unwrap();
+        let point: serde_json::Value = trace
+            .lines()
+            .map(|line| serde_json::from_str::<serde_json::Value>(line).unwrap())
+            .rfind(|p| p["fevals"].as_u64().unwrap() <= 1_000_001)
+            .expect("a trace point within 1 M");
+        let mut weights: Vec<f64> = serde_json::from_value(point["weights"].clone()).unwrap();
+        let score = |weights: &[f64]| {
+            let genome = champion.with_weights(weights).unwrap();
+            train.evaluator(&genome).unwrap().error(weights).unwrap()
+        };
+        assert!((score(&weights) - at_1m).abs() < 5e-5, "{stem} at 1 M");
+        let mut order: Vec<usize> = (0..weights.len()).collect();
+        order.sort_by(|&a, &b| {
+            weights[a]
+                .abs()
+                .total_cmp(&weights[b].abs())
+                .then(a.cmp(&b))
+        });
+        for &i in &order[..14] {
+            weights[i] = 0.0;
+        }
+        let error = score(&weights);
+        assert!((error - pruned).abs() < 5e-4, "{stem} pruned: {error}");
+        assert!(error > 8.0 * at_1m, "{stem}: {error}");
+    }
+}
