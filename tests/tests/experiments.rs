@@ -316,11 +316,10 @@ fn pruning_the_smallest_weights_of_the_servo6_baseline_costs_what_is_published()
             .rfind(|p| p["fevals"].as_u64().unwrap() <= 1_000_001)
             .expect("a trace point within 1 M");
         let mut weights: Vec<f64> = serde_json::from_value(point["weights"].clone()).unwrap();
-        let score = |weights: &[f64]| {
-            let genome = champion.with_weights(weights).unwrap();
-            train.evaluator(&genome).unwrap().error(weights).unwrap()
-        };
-        assert!((score(&weights) - at_1m).abs() < 5e-5, "{stem} at 1 M");
+        // The trace's points share the champion's structure; only the weights differ.
+        let mut evaluator = train.evaluator(&champion).unwrap();
+        let at_start = evaluator.error(&weights).unwrap();
+        assert!((at_start - at_1m).abs() < 5e-5, "{stem} at 1 M: {at_start}");
         let mut order: Vec<usize> = (0..weights.len()).collect();
         order.sort_by(|&a, &b| {
             weights[a]
@@ -331,7 +330,7 @@ fn pruning_the_smallest_weights_of_the_servo6_baseline_costs_what_is_published()
         for &i in &order[..14] {
             weights[i] = 0.0;
         }
-        let error = score(&weights);
+        let error = evaluator.error(&weights).unwrap();
         assert!((error - pruned).abs() < 5e-4, "{stem} pruned: {error}");
         assert!(error > 8.0 * at_1m, "{stem}: {error}");
     }
