@@ -286,9 +286,10 @@ fn the_servo6_champions_and_traces_score_what_is_published() {
     assert!(traces >= 2, "the fixed baselines' traces are committed");
 }
 
-/// EXPERIMENTS.md, "Pruning, measured offline": zeroing the 14 smallest-magnitude
-/// weights (5 %) of each 10-16-6 at its 1 M trace point multiplies its fitted error by
-/// 8–34, so magnitude pruning would cost far more than the dimensions it saves.
+/// EXPERIMENTS.md, "Pruning, measured offline": zeroing the 3, 7, 14 and 28
+/// smallest-magnitude weights (1, 2.5, 5 and 10 %) of each 10-16-6 at its 1 M trace
+/// point gives the published fitted errors; at 5 % they are 8–34 times the unpruned one,
+/// so magnitude pruning would cost far more than the dimensions it saves.
 #[test]
 fn pruning_the_smallest_weights_of_the_servo6_baseline_costs_what_is_published() {
     use eant_common::genome::Genome;
@@ -298,12 +299,13 @@ fn pruning_the_smallest_weights_of_the_servo6_baseline_costs_what_is_published()
     let dir =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/results/servo6");
     let train = Servo6Task::new(Servo6Set::Train);
-    // Seed, the fitted error at 1 M, then with the 14 smallest weights zeroed (rounded
-    // as published).
+    const ZEROED: [usize; 4] = [3, 7, 14, 28];
+    // Seed, the fitted error at 1 M, then with each count of ZEROED weights zeroed
+    // (rounded as published).
     for (seed, at_1m, pruned) in [
-        (1, 6.2936, 97.952),
-        (2, 5.8220, 52.690),
-        (3, 5.6219, 193.818),
+        (1, 6.2936, [9.111, 72.470, 97.952, 35063.457]),
+        (2, 5.8220, [8.021, 8.625, 52.690, 782.707]),
+        (3, 5.6219, [7.407, 13.876, 193.818, 16067.390]),
     ] {
         let stem = format!("fixed-h16-s{seed}");
         let champion =
@@ -327,11 +329,21 @@ fn pruning_the_smallest_weights_of_the_servo6_baseline_costs_what_is_published()
                 .total_cmp(&weights[b].abs())
                 .then(a.cmp(&b))
         });
-        for &i in &order[..14] {
-            weights[i] = 0.0;
+        // The counts rise, so each one zeroes the weights before it and a few more.
+        let mut zeroed = 0;
+        for (count, want) in ZEROED.into_iter().zip(pruned) {
+            for &i in &order[zeroed..count] {
+                weights[i] = 0.0;
+            }
+            zeroed = count;
+            let error = evaluator.error(&weights).unwrap();
+            assert!(
+                (error - want).abs() < 5e-4,
+                "{stem}, {count} zeroed: {error}"
+            );
+            if count == 14 {
+                assert!(error > 8.0 * at_1m, "{stem}: {error}");
+            }
         }
-        let error = evaluator.error(&weights).unwrap();
-        assert!((error - pruned).abs() < 5e-4, "{stem} pruned: {error}");
-        assert!(error > 8.0 * at_1m, "{stem}: {error}");
     }
 }
