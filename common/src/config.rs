@@ -359,7 +359,7 @@ fn check_at_least(
 }
 
 /// Writes `top`'s keys over `base`'s, table by table.
-pub(crate) fn overlay(base: &mut toml::Table, top: toml::Table) {
+pub fn overlay(base: &mut toml::Table, top: toml::Table) {
     for (key, value) in top {
         match (base.get_mut(&key), value) {
             (Some(toml::Value::Table(below)), toml::Value::Table(above)) => overlay(below, above),
@@ -389,7 +389,7 @@ impl RunConfig {
 
     /// The config of a whole TOML table, whose tables named in `sections` are tasks'
     /// settings; any other key must be an engine key.
-    pub(crate) fn from_table(
+    pub fn from_table(
         mut table: toml::Table,
         sections: &BTreeSet<&str>,
     ) -> Result<Self, ConfigError> {

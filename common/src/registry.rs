@@ -187,16 +187,16 @@ pub enum RegistryError {
 /// every [`TaskDefinition`]; nobody implements it by hand.
 pub trait Registration: Send + Sync {
     /// The task's name, as the config's `task` key, `--task` and the wire use it.
-    fn name(&self) -> &'static str;
+    fn name(&self) -> &str;
     /// One line about the task, for `--help` and error messages.
-    fn about(&self) -> &'static str;
+    fn about(&self) -> &str;
     /// The config table that holds the task's settings.
-    fn section(&self) -> &'static str;
+    fn section(&self) -> &str;
     /// The version of the task's settings as the wire carries them; a worker refuses a
     /// master whose version differs.
     fn settings_version(&self) -> u32;
     /// What one of the task's settings means, in a sentence.
-    fn setting_doc(&self, key: &str) -> Option<&'static str>;
+    fn setting_doc(&self, key: &str) -> Option<&str>;
     /// The config with this task's preset and default settings.
     fn preset_config(&self) -> RunConfig;
     /// Reads the config's section as the settings, refusing unknown keys and what the
@@ -381,11 +381,25 @@ impl Registry {
     /// # Panics
     /// When a task of the same name is registered already: two tasks of one name would
     /// make every config ambiguous, a programming error of the registering crate.
-    pub fn with(mut self, task: impl TaskDefinition) -> Self {
-        let name = TaskDefinition::name(&task);
+    pub fn with(self, task: impl TaskDefinition) -> Self {
+        self.with_registration(Arc::new(task))
+    }
+
+    /// This registry and a registration made at run time (a task whose settings' type is
+    /// not known to Rust).
+    ///
+    /// # Panics
+    /// When a task of the same name is registered already, as [`with`](Self::with).
+    pub fn with_registration(mut self, task: Arc<dyn Registration>) -> Self {
+        let name = task.name();
         assert!(self.get(name).is_err(), "task {name:?} is registered twice");
-        self.tasks.push(Arc::new(task));
+        self.tasks.push(task);
         self
+    }
+
+    /// Whether a task of this name is registered.
+    pub fn has(&self, name: &str) -> bool {
+        self.tasks.iter().any(|t| t.name() == name)
     }
 
     /// The task of this name, or an error listing the known ones.
@@ -401,7 +415,7 @@ impl Registry {
     }
 
     /// The names of the registered tasks, in registration order.
-    pub fn names(&self) -> Vec<&'static str> {
+    pub fn names(&self) -> Vec<&str> {
         self.tasks.iter().map(|t| t.name()).collect()
     }
 
@@ -418,7 +432,7 @@ impl Registry {
     }
 
     /// The settings of the first task (the default when a config names none).
-    pub fn default_task(&self) -> Option<&'static str> {
+    pub fn default_task(&self) -> Option<&str> {
         self.tasks.first().map(|t| t.name())
     }
 

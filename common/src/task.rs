@@ -8,6 +8,7 @@ use crate::optim::Candidates;
 
 /// Why a task cannot evaluate a controller.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum TaskError {
     /// The genome's numbers of inputs and outputs are not the task's.
     #[error(
@@ -34,6 +35,15 @@ pub enum TaskError {
     /// The network refused the buffers it was given.
     #[error(transparent)]
     Network(#[from] NetworkError),
+    /// The task's own code failed (a Python task's exception, with its traceback), or
+    /// gave an error that is not a number.
+    #[error("task {task}: {message}")]
+    Failed {
+        /// The task's name.
+        task: String,
+        /// What failed, as the task's code said it.
+        message: String,
+    },
 }
 
 /// How a task decides that a controller solves it, which is when an optimisation stops

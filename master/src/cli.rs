@@ -235,10 +235,12 @@ fn init_logging(format: LogFormat) {
         .with_writer(crate::outputs::progress::LogWriter)
         // Colour codes only for a terminal, not for a log file or a collector.
         .with_ansi(terminal);
-    match format {
-        LogFormat::Text => builder.init(),
-        LogFormat::Json => builder.json().init(),
-    }
+    // A host that runs several commands in one process (a notebook) keeps the first
+    // command's logging.
+    let _ = match format {
+        LogFormat::Text => builder.try_init(),
+        LogFormat::Json => builder.json().try_init(),
+    };
 }
 
 /// `--task` takes the registry's names, each with its one line of help.
@@ -247,7 +249,7 @@ fn with_tasks(command: clap::Command, registry: &Registry) -> clap::Command {
         PossibleValuesParser::new(
             registry
                 .tasks()
-                .map(|t| PossibleValue::new(t.name()).help(t.about())),
+                .map(|t| PossibleValue::new(t.name().to_string()).help(t.about().to_string())),
         )
     };
     ["run", "seeds", "eval", "config"]
@@ -259,32 +261,73 @@ fn with_tasks(command: clap::Command, registry: &Registry) -> clap::Command {
         })
 }
 
+/// The exit status of a command that failed.
+const FAILURE: u8 = 1;
+
 /// A master process for the tasks of `registry`: parses the command line, runs the
 /// command, and returns the exit code. `eant-master` is `main(Registry::builtin())`.
 pub fn main(registry: Registry) -> ExitCode {
-    let program = eant_worker::cli::program_name("eant-master");
-    let matches = with_tasks(Cli::command().name(program.clone()), &registry).get_matches();
-    let cli = match Cli::from_arg_matches(&matches) {
-        Ok(cli) => cli,
+    ExitCode::from(main_with_args(registry, std::env::args_os()))
+}
+
+/// [`main`] on the given command line (its first word is the program's name), returning
+/// the exit status: the entry point of a host that is not a plain binary, such as the
+/// Python package's `python -m eant`.
+pub fn main_with_args(
+    registry: Registry,
+    args: impl IntoIterator<Item = std::ffi::OsString>,
+) -> u8 {
+    let (program, cli) = match parse(&registry, args) {
+        Ok(parsed) => parsed,
         Err(err) => err.exit(),
     };
     // The tools print and end; `run` serves workers, whose sockets must not kill it.
     if !matches!(cli.command, Command::Run(_)) {
         eant_worker::cli::die_on_closed_pipe();
     }
-    init_logging(cli.log_format);
-    if let Err(err) = eant_common::simd::set_default_kernel(cli.kernel) {
-        eprintln!("{program}: --kernel: {err}");
-        return ExitCode::FAILURE;
-    }
-    match run(cli, registry) {
-        Ok(run::RunEnd::Finished) => ExitCode::SUCCESS,
-        Ok(run::RunEnd::Stopped(signal)) => ExitCode::from(signal.exit_status()),
+    match execute(cli, registry) {
+        Ok(status) => status,
         Err(err) => {
             eprintln!("{program}: {}", eant_worker::cli::error_text(&err));
-            ExitCode::FAILURE
+            FAILURE
         }
     }
+}
+
+/// [`main_with_args`] for a library host (a notebook): a command line that does not
+/// parse, and a command that fails, are errors for the host to show, and the process's
+/// signal dispositions stay the host's. The exit status of a command that ran (0, or
+/// that of the signal that stopped a run).
+pub fn try_main_with_args(
+    registry: Registry,
+    args: impl IntoIterator<Item = std::ffi::OsString>,
+) -> Result<u8> {
+    let (_, cli) = parse(&registry, args).map_err(|err| anyhow::anyhow!("{}", err.render()))?;
+    execute(cli, registry)
+}
+
+fn parse(
+    registry: &Registry,
+    args: impl IntoIterator<Item = std::ffi::OsString>,
+) -> Result<(String, Cli), clap::Error> {
+    let mut args: Vec<std::ffi::OsString> = args.into_iter().collect();
+    if args.is_empty() {
+        args.push("eant-master".into());
+    }
+    let program = eant_worker::cli::program_name_of(&args[0], "eant-master");
+    let matches =
+        with_tasks(Cli::command().name(program.clone()), registry).try_get_matches_from(args)?;
+    Ok((program, Cli::from_arg_matches(&matches)?))
+}
+
+fn execute(cli: Cli, registry: Registry) -> Result<u8> {
+    init_logging(cli.log_format);
+    eant_common::simd::set_default_kernel(cli.kernel)
+        .map_err(|err| anyhow::anyhow!("--kernel: {err}"))?;
+    Ok(match run(cli, registry)? {
+        run::RunEnd::Finished => 0,
+        run::RunEnd::Stopped(signal) => signal.exit_status(),
+    })
 }
 
 fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {

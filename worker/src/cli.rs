@@ -99,21 +99,43 @@ pub fn die_on_closed_pipe() {
 
 /// The name this program was started as (its file's), for usage lines and messages.
 pub fn program_name(default: &str) -> String {
-    std::env::args_os()
-        .next()
-        .and_then(|arg| {
-            std::path::Path::new(&arg)
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-        })
+    match std::env::args_os().next() {
+        Some(first) => program_name_of(&first, default),
+        None => default.to_string(),
+    }
+}
+
+/// The program name a command line's first word gives (its file's stem), or `default`.
+pub fn program_name_of(first: &std::ffi::OsStr, default: &str) -> String {
+    std::path::Path::new(first)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .filter(|s| !s.is_empty())
         .unwrap_or_else(|| default.to_string())
 }
+
+/// The exit status of a command that failed.
+const FAILURE: u8 = 1;
 
 /// A worker process for the tasks of `registry`: parses the command line, joins the
 /// master and returns the exit code. `eant-worker` is `main(Registry::builtin())`.
 pub fn main(registry: Registry) -> ExitCode {
-    let program = program_name("eant-worker");
-    let matches = Args::command().name(program.clone()).get_matches();
+    ExitCode::from(main_with_args(registry, std::env::args_os()))
+}
+
+/// [`main`] on the given command line (its first word is the program's name), returning
+/// the exit status, for a host
+/// that is not a plain binary (the Python package's `python -m eant worker`).
+pub fn main_with_args(
+    registry: Registry,
+    args: impl IntoIterator<Item = std::ffi::OsString>,
+) -> u8 {
+    let mut args: Vec<std::ffi::OsString> = args.into_iter().collect();
+    if args.is_empty() {
+        args.push("eant-worker".into());
+    }
+    let program = program_name_of(&args[0], "eant-worker");
+    let matches = Args::command().name(program.clone()).get_matches_from(args);
     let cli = match Args::from_arg_matches(&matches) {
         Ok(cli) => cli,
         Err(err) => err.exit(),
@@ -125,13 +147,14 @@ pub fn main(registry: Registry) -> ExitCode {
         .with_writer(std::io::stderr)
         // Colour codes only for a terminal, not for a log file or a collector.
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
-    match cli.log_format {
-        LogFormat::Text => logs.init(),
-        LogFormat::Json => logs.json().init(),
-    }
+    // A host that runs several commands in one process keeps the first one's logging.
+    let _ = match cli.log_format {
+        LogFormat::Text => logs.try_init(),
+        LogFormat::Json => logs.json().try_init(),
+    };
     if let Err(err) = eant_common::simd::set_default_kernel(cli.kernel) {
         eprintln!("{program}: --kernel: {err}");
-        return ExitCode::FAILURE;
+        return FAILURE;
     }
     tracing::info!(kernel = %eant_common::simd::default_kernel(), tasks = ?registry.names(), "fitness kernel");
     let threads = cli.threads.map_or_else(
@@ -146,7 +169,7 @@ pub fn main(registry: Registry) -> ExitCode {
         Ok(token) => token,
         Err(err) => {
             eprintln!("{program}: {err}");
-            return ExitCode::FAILURE;
+            return FAILURE;
         }
     };
     let tls = match cli
@@ -158,7 +181,7 @@ pub fn main(registry: Registry) -> ExitCode {
         Ok(tls) => tls,
         Err(err) => {
             eprintln!("{program}: {err}");
-            return ExitCode::FAILURE;
+            return FAILURE;
         }
     };
     let options = WorkerOptions {
@@ -178,14 +201,14 @@ pub fn main(registry: Registry) -> ExitCode {
         Ok(runtime) => runtime,
         Err(err) => {
             eprintln!("{program}: cannot start the runtime: {err}");
-            return ExitCode::FAILURE;
+            return FAILURE;
         }
     };
     match runtime.block_on(crate::run(options, stop_signal())) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => 0,
         Err(err) => {
             eprintln!("{program}: {}", error_text(&err));
-            ExitCode::FAILURE
+            FAILURE
         }
     }
 }

@@ -89,6 +89,21 @@ impl Workspace {
         }
     }
 
+    /// Forgets lane `lane`'s previous step alone (one environment of a vectorised set
+    /// starts a new episode while the others go on).
+    ///
+    /// # Panics
+    /// When `lane` is not below [`lanes`](Self::lanes).
+    pub fn reset_lane(&mut self, lane: usize) {
+        assert!(lane < self.lanes, "lane {lane} of {}", self.lanes);
+        if self.recurrent {
+            let start = (self.inputs + 1) * self.lanes;
+            for row in 0..self.neurons {
+                self.values[start + row * self.lanes + lane] = 0.0;
+            }
+        }
+    }
+
     /// Loads the batch's inputs, input-major: `inputs[k * lanes + lane]` is input `k` of
     /// lane `lane`. They stay until replaced.
     pub fn set_inputs(&mut self, inputs: &[f64]) -> Result<(), NetworkError> {

@@ -1,0 +1,94 @@
+"""`python -m eant`: the master's and the worker's command lines with a Python task, on
+loopback. The champion is the in-process one, byte for byte, with one or two Python
+workers; a worker whose task source differs is refused by name; a job whose evaluation
+raised is failed explicitly, with the traceback, and run again."""
+
+import os
+import shutil
+
+import pytest
+
+from conftest import HERE, run_eant
+
+TASK = "testtasks:Line"
+
+
+def in_process(tmp_path, seed="2"):
+    out = tmp_path / "in-process"
+    done = run_eant("run", "--task", TASK, "--seed", seed, "--in-process", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    return (out / "champion.json").read_bytes()
+
+
+@pytest.mark.parametrize("count", [1, 2])
+def test_python_workers_find_the_in_process_champion(tmp_path, masters, workers, count):
+    expected = in_process(tmp_path)
+    out = tmp_path / "cluster"
+    master = masters(["--task", TASK, "--seed", "2", "--workers", "0", "--out", str(out)])
+    address = master.address()
+    if count == 1:
+        workers(address, "--task", TASK)
+    else:
+        workers(address, "--task", TASK, "--processes", "2")
+    assert master.finish() == 0, master.messages()
+    assert (out / "champion.json").read_bytes() == expected
+    registered = [e for e in master.seen if e["fields"].get("message") == "worker joined"]
+    assert len(registered) == count
+
+
+def test_a_worker_whose_task_source_differs_is_refused_by_name(tmp_path, masters):
+    other = tmp_path / "other"
+    other.mkdir()
+    source = (HERE / "testtasks.py").read_text()
+    (other / "testtasks.py").write_text(source.replace("y = slope * x on", "y = slope times x on"))
+    out = tmp_path / "run"
+    master = masters(["--task", TASK, "--workers", "0", "--out", str(out)])
+    address = master.address()
+    refused = run_eant("worker", "--master", address, "--task", TASK, "--connect-timeout", "10",
+                       cwd=other, timeout=60)
+    assert refused.returncode != 0
+    assert "fingerprint mismatch" in refused.stderr
+    assert "Line" in refused.stderr
+
+
+def test_an_exception_on_a_worker_fails_its_job_and_the_run_goes_on(tmp_path, masters, workers):
+    task = "testtasks:FailsOnceInWorkers"
+    out = tmp_path / "cluster"
+    master = masters(["--task", task, "--seed", "2", "--workers", "0", "--out", str(out)])
+    env = dict(os.environ, EANT_TEST_FAIL_ONCE="1")
+    worker = workers(master.address(), "--task", task, env=env)
+    assert master.finish() == 0, master.messages()
+    rejected = [e["fields"] for e in master.seen if e["fields"].get("message") == "result rejected"]
+    assert len(rejected) == 1
+    assert "RuntimeError: injected failure" in rejected[0]["reason"]
+    assert "the worker failed the job" in rejected[0]["reason"]
+    assert "RuntimeError: injected failure" in worker.log.read_text()
+    # The job ran again, and the run is the one a worker that never failed gives.
+    done = run_eant("run", "--task", task, "--seed", "2", "--in-process",
+                    "--out", str(tmp_path / "in-process"))
+    assert done.returncode == 0, done.stderr
+    assert (out / "champion.json").read_bytes() == (tmp_path / "in-process" / "champion.json").read_bytes()
+
+
+def test_a_task_module_that_cannot_be_imported_is_named_with_its_reason(tmp_path):
+    done = run_eant("run", "--task", "no_such_module:Task", "--out", str(tmp_path / "r"))
+    assert done.returncode == 2
+    assert "cannot import the task module 'no_such_module': ModuleNotFoundError" in done.stderr
+    broken = tmp_path / "broken_tasks.py"
+    broken.write_text("import math\nraise RuntimeError('broken at import')\n")
+    done = run_eant("worker", "--master", "http://127.0.0.1:1", "--task", "broken_tasks:X",
+                    cwd=tmp_path)
+    assert done.returncode == 2
+    assert "RuntimeError: broken at import" in done.stderr
+    done = run_eant("run", "--task", "testtasks:Nothing", "--out", str(tmp_path / "r"))
+    assert "the module 'testtasks' has no 'Nothing'" in done.stderr
+
+
+def test_eval_scores_a_champion_with_the_python_task(tmp_path):
+    out = tmp_path / "run"
+    done = run_eant("run", "--task", TASK, "--in-process", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    scored = run_eant("eval", str(out / "champion.json"), "--task", TASK, "--json")
+    assert scored.returncode == 0, scored.stderr
+    assert '"task":"Line"' in scored.stdout.replace(" ", "")
+    assert "max_abs_error" in scored.stdout
