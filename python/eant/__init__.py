@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
-from . import _eant
-from ._adapter import SettingsError, TaskAdapter, import_task
+from . import _eant, _local
+from ._adapter import SettingsError, TaskAdapter, import_task, spec_of
 from ._eant import (
     ConfigError,
     EantError,
@@ -95,6 +95,7 @@ def run(
     generations: int | None = None,
     threads: int | None = 1,
     cluster: bool = False,
+    processes: int | None = None,
     args: Iterable[str] = (),
 ) -> Result:
     """Runs EANT on `task` and returns the result.
@@ -102,8 +103,9 @@ def run(
     `task` is a task class, `"module:Class"`, or a built-in task's name. `config` is a
     TOML file's path or a dict of the same keys. By default the run is in this process,
     on `threads` threads (a Python task's evaluations take the interpreter one at a time,
-    so one thread is the default); `cluster=True` runs the embedded cluster instead. `args`
-    are further `eant-master run` flags. Ctrl-C stops the run at the end of the runs in
+    so one thread is the default); `cluster=True` runs the embedded cluster instead, and
+    `processes=N` a master with N worker processes on loopback (one per core is how a
+    Python task uses several cores). `args` are further `eant-master run` flags. Ctrl-C stops the run at the end of the runs in
     progress and raises KeyboardInterrupt; its checkpoint stays, for `args=["--resume",
     out]`.
     """
@@ -125,10 +127,19 @@ def run(
             argv += ["--generations", str(generations)]
         if threads is not None:
             argv += ["--threads", str(threads)]
-        if not cluster:
+        children = []
+        if processes:
+            port = _local.free_loopback_port()
+            argv += ["--workers", "0", "--listen", f"127.0.0.1:{port}"]
+            specs = [task if isinstance(task, str) else spec_of(task)]
+            children = _local.start_workers(f"http://127.0.0.1:{port}", specs, processes)
+        elif not cluster:
             argv.append("--in-process")
         argv += list(args)
-        status = _eant.master_call(argv, adapters)
+        try:
+            status = _eant.master_call(argv, adapters)
+        finally:
+            _local.stop_workers(children)
     if status in (130, 143):
         raise KeyboardInterrupt(f"the run stopped; resume it with args=['--resume', {str(out)!r}]")
     if status != 0:

@@ -1,13 +1,15 @@
 """`python -m eant`: the command lines of `eant-master` and `eant-worker`, with Python
 tasks registered.
 
-    python -m eant run --task mymodule:Pendulum [eant-master run flags]
+    python -m eant run --task mymodule:Pendulum [--processes N] [eant-master run flags]
     python -m eant worker --master URL --task mymodule:Pendulum [--processes N] [flags]
     python -m eant eval champion.json --task mymodule:Pendulum
     python -m eant COMMAND ...        (any other eant-master command)
 
-`--task MODULE:CLASS` imports the class and registers it under its name (the class's
-`name`, or the class name); the rest of the command line is the binaries' own.
+`--task MODULE:CLASS` (or `path/to/file.py:CLASS`) imports the class and registers it
+under its name (the class's `name`, or the class name); `--processes N` runs N worker
+processes on loopback (with `run`: beside a master with no embedded workers). The rest of
+the command line is the binaries' own.
 """
 
 from __future__ import annotations
@@ -15,17 +17,18 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from . import _eant
+from . import _eant, _local
 from ._adapter import TaskAdapter, import_task
 
 USAGE_ERROR = 2
 
 
-def _take_tasks(args: list[str]) -> tuple[list[str], list[TaskAdapter]]:
+def _take_tasks(args: list[str]) -> tuple[list[str], list[TaskAdapter], list[str]]:
     """The command line with each `--task MODULE:CLASS` registered and replaced by the
-    task's name (the worker's command line has no `--task`: its tasks are dropped)."""
+    task's name; the adapters, and the `MODULE:CLASS` specs as given."""
     rest: list[str] = []
     adapters: list[TaskAdapter] = []
+    specs: list[str] = []
     i = 0
     while i < len(args):
         arg = args[i]
@@ -41,9 +44,10 @@ def _take_tasks(args: list[str]) -> tuple[list[str], list[TaskAdapter]]:
         if ":" in value:
             adapter = TaskAdapter(import_task(value))
             adapters.append(adapter)
+            specs.append(value)
             value = adapter.name
         rest += ["--task", value]
-    return rest, adapters
+    return rest, adapters, specs
 
 
 def _take_option(args: list[str], name: str) -> tuple[list[str], str | None]:
@@ -63,17 +67,12 @@ def _take_option(args: list[str], name: str) -> tuple[list[str], str | None]:
 def _worker(args: list[str]) -> int:
     args, processes = _take_option(args, "--processes")
     if processes is not None:
-        try:
-            count = int(processes)
-            if count < 1:
-                raise ValueError
-        except ValueError:
-            print(f"eant worker: --processes takes a whole number ≥ 1, not {processes!r}",
-                  file=sys.stderr)
+        count = _count("--processes", processes)
+        if count is None:
             return USAGE_ERROR
         if count > 1:
             return _worker_processes(args, count)
-    args, adapters = _take_tasks(args)
+    args, adapters, _ = _take_tasks(args)
     # The worker's own flags have no --task: its tasks are registered.
     while "--task" in args:
         i = args.index("--task")
@@ -102,12 +101,46 @@ def _worker_processes(args: list[str], count: int) -> int:
     return max(statuses, key=lambda s: (s != 0, abs(s)))
 
 
+def _count(option: str, value: str) -> int | None:
+    try:
+        count = int(value)
+    except ValueError:
+        count = 0
+    if count < 1:
+        print(f"eant: {option} takes a whole number ≥ 1, not {value!r}", file=sys.stderr)
+        return None
+    return count
+
+
+def _run_with_processes(args: list[str], count: int) -> int:
+    """`run` as a master with no embedded workers on a free loopback port, and `count`
+    worker processes of its Python tasks; the workers end with the run."""
+    for own in ("--workers", "--listen", "--in-process"):
+        if any(a == own or a.startswith(own + "=") for a in args):
+            print(f"eant run: --processes chooses {own} itself", file=sys.stderr)
+            return USAGE_ERROR
+    args, adapters, specs = _take_tasks(args)
+    port = _local.free_loopback_port()
+    children = _local.start_workers(f"http://127.0.0.1:{port}", specs, count)
+    try:
+        return _eant.master_main(
+            ["eant", "run", *args, "--workers", "0", "--listen", f"127.0.0.1:{port}"], adapters
+        )
+    finally:
+        _local.stop_workers(children)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     try:
         if args and args[0] == "worker":
             return _worker(args[1:])
-        args, adapters = _take_tasks(args)
+        if args and args[0] == "run":
+            rest, processes = _take_option(args[1:], "--processes")
+            if processes is not None:
+                count = _count("--processes", processes)
+                return USAGE_ERROR if count is None else _run_with_processes(rest, count)
+        args, adapters, _ = _take_tasks(args)
         return _eant.master_main(["eant", *args], adapters)
     except _eant.EantError as err:
         print(f"eant: {err}", file=sys.stderr)

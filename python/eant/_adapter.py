@@ -9,10 +9,12 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib
+import importlib.util
 import inspect
 import json
 import math
 import numbers
+import os
 import re
 import sys
 from typing import Any
@@ -32,8 +34,9 @@ class SettingsError(ValueError):
 
 
 def import_task(spec: str) -> type:
-    """The class `module:Class` (the module imported from the current folder too)."""
-    module_name, sep, qualname = spec.partition(":")
+    """The class `module:Class` (the module imported from the current folder too), or
+    `path/to/file.py:Class`."""
+    module_name, sep, qualname = spec.rpartition(":")
     if not sep or not module_name or not qualname:
         raise _eant.ConfigError(
             f"a Python task is named MODULE:CLASS (e.g. mytasks:Pendulum), not {spec!r}"
@@ -41,7 +44,10 @@ def import_task(spec: str) -> type:
     if "" not in sys.path:
         sys.path.insert(0, "")
     try:
-        module = importlib.import_module(module_name)
+        if module_name.endswith(".py"):
+            module = _import_file(module_name)
+        else:
+            module = importlib.import_module(module_name)
     except Exception as err:  # the user's module: any exception it raises on import
         raise _eant.ConfigError(
             f"cannot import the task module {module_name!r}: {type(err).__name__}: {err}"
@@ -57,6 +63,33 @@ def import_task(spec: str) -> type:
     if not inspect.isclass(target):
         raise _eant.ConfigError(f"{spec} is not a class")
     return target
+
+
+def _import_file(path: str) -> Any:
+    """A module from its file (a script whose class a worker process needs)."""
+    name = os.path.splitext(os.path.basename(path))[0]
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"no module at {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def spec_of(cls: type) -> str:
+    """What `import_task` takes to find `cls` again in another process: `module:Class`,
+    or the file's path for a class of the main script."""
+    module = sys.modules.get(cls.__module__)
+    if cls.__module__ == "__main__":
+        path = getattr(module, "__file__", None)
+        if path is None:
+            raise _eant.ConfigError(
+                f"task class {cls.__qualname__} is defined in an interactive session; "
+                "worker processes need it in a module file"
+            )
+        return f"{os.path.abspath(path)}:{cls.__qualname__}"
+    return f"{cls.__module__}:{cls.__qualname__}"
 
 
 def _source_of(cls: type) -> str:
@@ -229,7 +262,9 @@ class Built:
             "\n".join(
                 [
                     f"eant {_eant.__version__}",
-                    f"{type(task).__module__}:{type(task).__qualname__}",
+                    # The class by its name alone: a script's class is `__main__.X` in
+                    # the master and `script.X` in its workers; the source hash covers it.
+                    type(task).__qualname__,
                     f"{self.inputs} {self.outputs} {self.maximize}",
                     settings_json,
                     str(seed),
@@ -243,12 +278,11 @@ class Built:
         """The error to minimise: `evaluate`'s value, negated for a task that maximises."""
         value = self.task.evaluate(network)
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise _eant.TaskError(
-                f"task {self.name}: evaluate returned {value!r}, not a number"
-            )
+            # The engine's error names the task: "task NAME: evaluate returned ...".
+            raise _eant.TaskError(f"evaluate returned {value!r}, not a number")
         value = float(value)
         if not math.isfinite(value):
-            raise _eant.TaskError(f"task {self.name}: evaluate returned {value}")
+            raise _eant.TaskError(f"evaluate returned {value}")
         return -value if self.maximize else value
 
     def report_json(self, network: Any) -> str:
@@ -257,7 +291,7 @@ class Built:
             return "{}"
         fields = self.task.report(network)
         if not isinstance(fields, dict):
-            raise _eant.TaskError(f"task {self.name}: report returned {fields!r}, not a dict")
+            raise _eant.TaskError(f"report returned {fields!r}, not a dict")
         return json.dumps({str(k): _plain(v) for k, v in fields.items()})
 
 

@@ -4,7 +4,8 @@ workers; a worker whose task source differs is refused by name; a job whose eval
 raised is failed explicitly, with the traceback, and run again."""
 
 import os
-import shutil
+import subprocess
+import sys
 
 import pytest
 
@@ -92,3 +93,39 @@ def test_eval_scores_a_champion_with_the_python_task(tmp_path):
     assert scored.returncode == 0, scored.stderr
     assert '"task":"Line"' in scored.stdout.replace(" ", "")
     assert "max_abs_error" in scored.stdout
+
+
+def test_run_with_processes_starts_its_workers_and_ends_them(tmp_path):
+    expected = in_process(tmp_path)
+    out = tmp_path / "processes"
+    done = run_eant("run", "--task", TASK, "--seed", "2", "--processes", "2", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert (out / "champion.json").read_bytes() == expected
+    assert done.stderr.count("worker joined") == 2
+    refused = run_eant("run", "--task", TASK, "--processes", "2", "--in-process",
+                       "--out", str(tmp_path / "refused"))
+    assert refused.returncode == 2
+    assert "--processes chooses --in-process itself" in refused.stderr
+
+
+def test_a_task_in_a_script_file_runs_on_worker_processes(tmp_path):
+    script = tmp_path / "my_script.py"
+    script.write_text(
+        "import eant, testtasks\n"
+        "class Scripted(testtasks.Line):\n"
+        "    '''Line, from a script.'''\n"
+        "if __name__ == '__main__':\n"
+        "    r = eant.run(Scripted, out='run', seed=2, processes=2)\n"
+        "    print('error', r.error)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(HERE))
+    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.count("worker joined") == 2
+    # The same run in process: the script's class is found again by its file.
+    local = run_eant("run", "--task", f"{script}:Scripted", "--seed", "2", "--in-process",
+                     "--out", str(tmp_path / "local"), env=env)
+    assert local.returncode == 0, local.stderr
+    assert (tmp_path / "run" / "champion.json").read_bytes() == (
+        tmp_path / "local" / "champion.json").read_bytes()

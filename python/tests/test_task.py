@@ -61,8 +61,9 @@ def test_an_exception_in_evaluate_fails_the_run_with_its_traceback(tmp_path):
      (testtasks.GivesText, "task GivesText: evaluate returned 'fine', not a number")],
 )
 def test_a_fitness_that_is_not_a_finite_number_is_an_error_naming_the_task(tmp_path, task, message):
-    with pytest.raises(eant.RunError, match=message):
+    with pytest.raises(eant.RunError, match=message) as caught:
         eant.run(task, out=tmp_path / "r")
+    assert str(caught.value).count("task ") == 1, "the task is named once"
 
 
 def test_a_task_class_that_breaks_the_rules_is_refused_by_name(tmp_path):
