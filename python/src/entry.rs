@@ -28,17 +28,28 @@ fn registration_name(registration: &PyRegistration) -> &str {
     eant_common::registry::Registration::name(registration)
 }
 
+/// `command` on `argv` with the built-in tasks and these Python tasks, without holding the
+/// interpreter (the engine's threads take it for each call into a task).
+fn detached<R: Send>(
+    py: Python<'_>,
+    argv: Vec<String>,
+    adapters: Vec<Bound<'_, PyAny>>,
+    command: impl FnOnce(Registry, Vec<std::ffi::OsString>) -> R + Send,
+) -> PyResult<R> {
+    let registry = registry(adapters)?;
+    let args = argv.into_iter().map(std::ffi::OsString::from).collect();
+    Ok(py.detach(move || command(registry, args)))
+}
+
 /// Runs `eant-master ARGS…` (its first word the program's name) with these Python
-/// tasks, without holding the interpreter; returns the exit status.
+/// tasks; returns the exit status.
 #[pyfunction]
 pub fn master_main(
     py: Python<'_>,
     argv: Vec<String>,
     adapters: Vec<Bound<'_, PyAny>>,
 ) -> PyResult<u8> {
-    let registry = registry(adapters)?;
-    let args = argv.into_iter().map(std::ffi::OsString::from);
-    Ok(py.detach(move || eant_master::cli::main_with_args(registry, args)))
+    detached(py, argv, adapters, eant_master::cli::main_with_args)
 }
 
 /// Runs `eant-master ARGS…` for a library caller (`eant.run`): a command line that does
@@ -50,23 +61,18 @@ pub fn master_call(
     argv: Vec<String>,
     adapters: Vec<Bound<'_, PyAny>>,
 ) -> PyResult<u8> {
-    let registry = registry(adapters)?;
-    let args = argv.into_iter().map(std::ffi::OsString::from);
-    py.detach(move || eant_master::cli::try_main_with_args(registry, args))
+    detached(py, argv, adapters, eant_master::cli::try_main_with_args)?
         .map_err(|err| crate::error::RunError::new_err(eant_worker::cli::error_text(&err)))
 }
 
-/// Runs `eant-worker ARGS…` with these Python tasks, without holding the interpreter;
-/// returns the exit status.
+/// Runs `eant-worker ARGS…` with these Python tasks; returns the exit status.
 #[pyfunction]
 pub fn worker_main(
     py: Python<'_>,
     argv: Vec<String>,
     adapters: Vec<Bound<'_, PyAny>>,
 ) -> PyResult<u8> {
-    let registry = registry(adapters)?;
-    let args = argv.into_iter().map(std::ffi::OsString::from);
-    Ok(py.detach(move || eant_worker::cli::main_with_args(registry, args)))
+    detached(py, argv, adapters, eant_worker::cli::main_with_args)
 }
 
 /// A run config given as JSON text (a dict), as TOML text.

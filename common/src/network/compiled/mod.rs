@@ -526,6 +526,34 @@ mod tests {
         assert_eq!(reference.step(&input(0)).unwrap()[0], first.unwrap());
     }
 
+    /// A lane reset alone starts that lane's episode again while the others go on, to
+    /// the bit of a separate network per lane.
+    #[test]
+    fn resetting_one_lane_restarts_that_lane_alone() {
+        let g = thesis_example();
+        let net = CompiledNetwork::new(&g);
+        let lanes = [[1.0, 1.0], [0.5, -2.0], [0.0, 3.0]];
+        let inputs: Vec<f64> = (0..2)
+            .flat_map(|k| lanes.iter().map(move |l| l[k]))
+            .collect();
+        let mut ws = Workspace::new(&net, lanes.len());
+        ws.set_inputs(&inputs).unwrap();
+        let mut reference: Vec<Interpreter> = lanes.iter().map(|_| Interpreter::new(&g)).collect();
+        for step in 0..4 {
+            if step == 2 {
+                ws.reset_lane(1);
+                reference[1].reset();
+            }
+            net.evaluate(&g.weights(), &mut ws).unwrap();
+            for (lane, interpreter) in reference.iter_mut().enumerate() {
+                let expected = interpreter.step(&lanes[lane]).unwrap();
+                for (o, value) in expected.iter().enumerate() {
+                    assert_eq!(net.output(&ws, o)[lane].to_bits(), value.to_bits());
+                }
+            }
+        }
+    }
+
     #[test]
     fn weights_come_with_each_call() {
         let g = Genome::minimal(2, 2).unwrap();
