@@ -3,6 +3,7 @@
 
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
+use pyo3::prelude::*;
 
 create_exception!(
     eant,
@@ -28,3 +29,29 @@ create_exception!(
     EantError,
     "A run, a worker or a tool ended with an error."
 );
+
+/// The text of a Python exception: its last line first (what a truncated log keeps),
+/// then the traceback as the user's code raised it. The package's own `TaskError` (a
+/// value that is not a finite number) is its message alone.
+pub fn exception_text(py: Python<'_>, err: &PyErr) -> String {
+    if err.is_instance_of::<TaskError>(py) {
+        return err.value(py).to_string();
+    }
+    let formatted = py.import("traceback").and_then(|tb| {
+        let only: Vec<String> = tb
+            .call_method1("format_exception_only", (err.get_type(py), err.value(py)))?
+            .extract()?;
+        let whole: Vec<String> = tb
+            .call_method1(
+                "format_exception",
+                (err.get_type(py), err.value(py), err.traceback(py)),
+            )?
+            .extract()?;
+        Ok::<_, PyErr>(format!(
+            "{}\n{}",
+            only.concat().trim_end(),
+            whole.concat().trim_end()
+        ))
+    });
+    formatted.unwrap_or_else(|_| err.to_string())
+}

@@ -1,11 +1,12 @@
 //! `eant._eant`: the compiled part of the Python package. It converts at the edge and
-//! holds no engine logic: networks (`network`), Python tasks as registrations
-//! (`registration`), and the master's and worker's command lines (`entry`).
+//! holds no engine logic: networks (`network`), Python task classes as registrations
+//! (`registration`), their task objects as tasks (`task`), and the master's and worker's command lines (`entry`).
 
 mod entry;
 mod error;
 mod network;
 mod registration;
+mod task;
 
 use pyo3::prelude::*;
 
