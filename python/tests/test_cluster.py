@@ -129,3 +129,12 @@ def test_a_task_in_a_script_file_runs_on_worker_processes(tmp_path):
     assert local.returncode == 0, local.stderr
     assert (tmp_path / "run" / "champion.json").read_bytes() == (
         tmp_path / "local" / "champion.json").read_bytes()
+
+
+def test_config_defaults_lists_a_python_tasks_settings_with_their_docs():
+    done = run_eant("config", "--defaults", "--task", TASK)
+    assert done.returncode == 0, done.stderr
+    section = done.stdout.split("[Line]\n")[1]
+    assert section.splitlines()[0] == "points = 9  # points fitted"
+    assert "slope = 0.5" in section
+    assert "seed" not in section

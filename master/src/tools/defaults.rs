@@ -74,9 +74,10 @@ pub fn defaults(registry: &Registry, task: &str) -> Result<String> {
             text.push('\n');
         }
     }
-    let wire = registry.wire(&config)?;
-    let settings: serde_json::Value =
-        serde_json::from_str(&wire.settings).context("the task's settings as JSON")?;
+    // The task's section as a config file holds it (its wire form may carry more, such as
+    // a Python task's run seed).
+    let section = registration.check_config(&config)?;
+    let settings = serde_json::to_value(&section).context("the task's settings as JSON")?;
     if let Some(fields) = settings.as_object().filter(|f| !f.is_empty()) {
         text.push_str(&format!("\n[{}]\n", registration.section()));
         for (key, value) in fields {
