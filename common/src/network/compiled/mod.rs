@@ -395,6 +395,21 @@ mod tests {
     use crate::network::Interpreter;
     use crate::network::interpreter::tests::thesis_example;
 
+    /// Three lanes with different inputs (loaded input-major), and an interpreter for each.
+    fn three_lanes<'g>(
+        g: &'g Genome,
+        net: &CompiledNetwork,
+    ) -> ([[f64; 2]; 3], Workspace, Vec<Interpreter<'g>>) {
+        let lanes = [[1.0, 1.0], [0.5, -2.0], [0.0, 3.0]];
+        let inputs: Vec<f64> = (0..2)
+            .flat_map(|k| lanes.iter().map(move |l| l[k]))
+            .collect();
+        let mut ws = Workspace::new(net, lanes.len());
+        ws.set_inputs(&inputs).unwrap();
+        let reference = lanes.iter().map(|_| Interpreter::new(g)).collect();
+        (lanes, ws, reference)
+    }
+
     #[test]
     fn thesis_example_matches_the_interpreter_over_steps_in_every_lane() {
         let g = thesis_example();
@@ -408,14 +423,7 @@ mod tests {
             ),
             (4, 10, 10)
         );
-        // Three lanes with different inputs; input-major layout.
-        let lanes = [[1.0, 1.0], [0.5, -2.0], [0.0, 3.0]];
-        let inputs: Vec<f64> = (0..2)
-            .flat_map(|k| lanes.iter().map(move |l| l[k]))
-            .collect();
-        let mut ws = Workspace::new(&net, lanes.len());
-        ws.set_inputs(&inputs).unwrap();
-        let mut reference: Vec<Interpreter> = lanes.iter().map(|_| Interpreter::new(&g)).collect();
+        let (lanes, mut ws, mut reference) = three_lanes(&g, &net);
         for _step in 0..3 {
             net.evaluate(&g.weights(), &mut ws).unwrap();
             for (lane, x) in lanes.iter().enumerate() {
@@ -532,13 +540,7 @@ mod tests {
     fn resetting_one_lane_restarts_that_lane_alone() {
         let g = thesis_example();
         let net = CompiledNetwork::new(&g);
-        let lanes = [[1.0, 1.0], [0.5, -2.0], [0.0, 3.0]];
-        let inputs: Vec<f64> = (0..2)
-            .flat_map(|k| lanes.iter().map(move |l| l[k]))
-            .collect();
-        let mut ws = Workspace::new(&net, lanes.len());
-        ws.set_inputs(&inputs).unwrap();
-        let mut reference: Vec<Interpreter> = lanes.iter().map(|_| Interpreter::new(&g)).collect();
+        let (lanes, mut ws, mut reference) = three_lanes(&g, &net);
         for step in 0..4 {
             if step == 2 {
                 ws.reset_lane(1);
