@@ -179,21 +179,12 @@ enum GenomeCommand {
 }
 
 fn init_logging(format: LogFormat) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
     crate::outputs::progress::allow_bar(terminal && matches!(format, LogFormat::Text));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(crate::outputs::progress::LogWriter)
-        // Colour codes only for a terminal, not for a log file or a collector.
-        .with_ansi(terminal);
-    // A host that runs several commands in one process (a notebook) keeps the first
-    // command's logging.
-    let _ = match format {
-        LogFormat::Text => builder.try_init(),
-        LogFormat::Json => builder.json().try_init(),
-    };
+    eant_worker::logs::install(
+        matches!(format, LogFormat::Json),
+        crate::outputs::progress::LogWriter,
+    );
 }
 
 /// `--task` takes the registry's names, each with its one line of help.
@@ -234,14 +225,19 @@ pub fn main_with_args(
         Ok(parsed) => parsed,
         Err(err) => err.exit(),
     };
-    // The tools print and end; `run` serves workers, whose sockets must not kill it.
-    if !matches!(cli.command, Command::Run(_)) {
+    // The tools print and end, as Unix tools do when their reader goes; a run (and
+    // `seeds`, many runs) drops the output nobody reads and goes on: it serves workers,
+    // and its results are in its files.
+    if !matches!(cli.command, Command::Run(_) | Command::Seeds(_)) {
         eant_worker::cli::die_on_closed_pipe();
     }
     match execute(cli, registry) {
         Ok(status) => status,
         Err(err) => {
-            eprintln!("{program}: {}", eant_worker::cli::error_text(&err));
+            eant_worker::logs::complain(format!(
+                "{program}: {}",
+                eant_worker::cli::error_text(&err)
+            ));
             FAILURE
         }
     }

@@ -8,6 +8,7 @@ use clap::{CommandFactory, FromArgMatches, Parser, ValueEnum};
 use eant_common::registry::Registry;
 
 use crate::WorkerOptions;
+use crate::logs::complain;
 
 #[derive(Clone, Copy, ValueEnum)]
 enum LogFormat {
@@ -55,6 +56,10 @@ struct Args {
     /// How log events are written to standard error.
     #[arg(long, value_enum, default_value = "text")]
     log_format: LogFormat,
+    /// Also append every log event to this file, as JSON lines (the events of
+    /// `--log-format json`): a log that outlives a closed terminal or collector.
+    #[arg(long, env = "EANT_LOG_FILE")]
+    log_file: Option<std::path::PathBuf>,
     /// The SIMD kernel for fitness evaluation: auto (the widest this CPU runs), portable,
     /// avx2 or avx512. Every kernel gives the same bits; this changes speed only.
     #[arg(long, env = "EANT_KERNEL", default_value = "auto")]
@@ -140,20 +145,21 @@ pub fn main_with_args(
         Ok(cli) => cli,
         Err(err) => err.exit(),
     };
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let logs = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        // Colour codes only for a terminal, not for a log file or a collector.
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
-    // A host that runs several commands in one process keeps the first one's logging.
-    let _ = match cli.log_format {
-        LogFormat::Text => logs.try_init(),
-        LogFormat::Json => logs.json().try_init(),
-    };
+    crate::logs::install(
+        matches!(cli.log_format, LogFormat::Json),
+        crate::logs::Stderr,
+    );
+    let log_file = crate::logs::keep_events();
+    if let Some(path) = &cli.log_file {
+        if let Err(err) = log_file.write_to(path, true) {
+            complain(format!("{program}: --log-file {}: {err}", path.display()));
+            return FAILURE;
+        }
+    } else {
+        drop(log_file);
+    }
     if let Err(err) = eant_common::simd::set_default_kernel(cli.kernel) {
-        eprintln!("{program}: --kernel: {err}");
+        complain(format!("{program}: --kernel: {err}"));
         return FAILURE;
     }
     tracing::info!(kernel = %eant_common::simd::default_kernel(), tasks = ?registry.names(), "fitness kernel");
@@ -168,7 +174,7 @@ pub fn main_with_args(
     let token = match eant_proto::auth::resolve_token(cli.token, cli.token_file.as_deref()) {
         Ok(token) => token,
         Err(err) => {
-            eprintln!("{program}: {err}");
+            complain(format!("{program}: {err}"));
             return FAILURE;
         }
     };
@@ -180,7 +186,7 @@ pub fn main_with_args(
     {
         Ok(tls) => tls,
         Err(err) => {
-            eprintln!("{program}: {err}");
+            complain(format!("{program}: {err}"));
             return FAILURE;
         }
     };
@@ -200,14 +206,14 @@ pub fn main_with_args(
     {
         Ok(runtime) => runtime,
         Err(err) => {
-            eprintln!("{program}: cannot start the runtime: {err}");
+            complain(format!("{program}: cannot start the runtime: {err}"));
             return FAILURE;
         }
     };
     match runtime.block_on(crate::run(options, stop_signal())) {
         Ok(()) => 0,
         Err(err) => {
-            eprintln!("{program}: {}", error_text(&err));
+            complain(format!("{program}: {}", error_text(&err)));
             FAILURE
         }
     }

@@ -28,6 +28,7 @@ use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Channel;
 
 pub mod cli;
+pub mod logs;
 mod retry;
 
 use retry::{Backoff, is_transient};

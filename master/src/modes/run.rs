@@ -2,7 +2,7 @@
 //! with its outputs in `--out`: `config.toml` (the effective settings),
 //! `generations.jsonl` (one line per generation), `champion.json` (the best genome,
 //! loadable by `eant-master eval`), `checkpoint.json` (what `--resume` continues from),
-//! and what the task adds at the run's end (servo: `fitness.svg`; pole: `summary.json`,
+//! `log.jsonl` (every log event of the run, as `--log-format json` writes them), and what the task adds at the run's end (servo: `fitness.svg`; pole: `summary.json`,
 //! the evaluation counts, and `solution.json`).
 
 use std::path::{Path, PathBuf};
@@ -13,6 +13,8 @@ use eant_common::config::{RunConfig, Strategy};
 use eant_common::driver::{DriverError, RunSummary, RunnerError};
 use eant_common::explore::Exploration;
 use eant_common::registry::{Prepared, Registry, Source};
+
+use eant_worker::logs::say;
 
 use crate::dashboard::Phase;
 use crate::modes::serving::{Listen, Serving};
@@ -333,6 +335,8 @@ pub enum RunEnd {
 /// Runs EANT as the command line says, on a task of `registry`, and writes the run's
 /// outputs.
 pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
+    // The run folder's log.jsonl gets every event, those before the folder exists too.
+    let run_log = eant_worker::logs::keep_events();
     let stop = StopRequest::listen().context("listening for Ctrl-C and SIGTERM")?;
     let start = start(args)?;
     let (saved, out) = match start {
@@ -399,6 +403,12 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
         }
     };
     reporter.report_progress_every(std::time::Duration::from_secs_f64(args.progress_every));
+    let log_path = out.join(eant_worker::logs::RUN_LOG_FILE);
+    // A resumed run's log goes on where it stopped; so does that of a `--continue` that
+    // starts anew, whose earlier attempt may tell why it stopped.
+    run_log
+        .write_to(&log_path, saved.is_some() || args.continue_run)
+        .with_context(|| format!("cannot open {}", log_path.display()))?;
     if let Some(address) = args.http {
         let description = serde_json::json!({
             "run_id": run_id,
@@ -410,7 +420,8 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
             "master": serving.cluster.as_ref().map(|c| c.address().to_string()),
             "out": std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf()).display().to_string(),
             "files": ["config.toml", "generations.jsonl", "champion.json",
-                crate::outputs::reporter::CHAMPION_META_FILE, checkpoint::FILE_NAME],
+                crate::outputs::reporter::CHAMPION_META_FILE, checkpoint::FILE_NAME,
+                eant_worker::logs::RUN_LOG_FILE],
             "settings": config.to_toml(),
         });
         let champion = saved
@@ -425,7 +436,7 @@ pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunEnd> {
             champion,
         )?;
         tracing::info!(run_id, url, "dashboard serving");
-        println!("dashboard: {url}");
+        say(format!("dashboard: {url}"));
     }
     tracing::info!(
         run_id,
@@ -497,10 +508,10 @@ fn stopped(
         next,
         "run stopped"
     );
-    println!(
+    say(format!(
         "stopped by {} in generation {running}: {next}",
         signal.name()
-    );
+    ));
 }
 
 /// The run's own Figure 3, where its task draws one: the file's name once drawn. A
@@ -545,7 +556,7 @@ fn finish(
     let mut files: Vec<String> = ["config.toml", "generations.jsonl", "champion.json"]
         .into_iter()
         .chain([crate::outputs::reporter::CHAMPION_META_FILE])
-        .chain([checkpoint::FILE_NAME])
+        .chain([checkpoint::FILE_NAME, eant_worker::logs::RUN_LOG_FILE])
         .map(String::from)
         .collect();
     for (name, contents) in &end.files {
@@ -559,9 +570,13 @@ fn finish(
     }
     files.extend(draw_figure(registry, out, run_id, reporter));
     for line in &end.lines {
-        println!("{line}");
+        say(line);
     }
-    println!("results in {}: {}", out.display(), files.join(", "));
+    say(format!(
+        "results in {}: {}",
+        out.display(),
+        files.join(", ")
+    ));
     Ok(())
 }
 

@@ -123,7 +123,7 @@ pub fn seeds(registry: &Registry, args: &SeedsArgs) -> Result<String> {
             "seed finished"
         );
         if !args.json {
-            println!("{}", outcome.line);
+            eant_worker::logs::say(&outcome.line);
         }
         if let (Some(file), Some(path)) = (jsonl.as_mut(), &args.jsonl) {
             writeln!(file, "{}", outcome.record)
@@ -132,9 +132,9 @@ pub fn seeds(registry: &Registry, args: &SeedsArgs) -> Result<String> {
     }
     let (text, json) = tally.summary();
     if args.json {
-        println!("{json}");
+        eant_worker::logs::say(&json);
     } else {
-        println!("{text}");
+        eant_worker::logs::say(&text);
     }
     Ok(json)
 }

@@ -28,7 +28,8 @@ fn active_bar() -> std::sync::MutexGuard<'static, Option<ProgressBar>> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// Standard error for log events, with the bar lifted while a line is written.
+/// Standard error for log events, with the bar lifted while a line is written; a line
+/// that cannot be written is dropped.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct LogWriter;
 
@@ -40,13 +41,15 @@ impl Write for LogWriter {
     fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
         let bar = active_bar().clone();
         match bar {
-            Some(bar) => bar.suspend(|| std::io::stderr().write_all(buf)),
-            None => std::io::stderr().write_all(buf),
+            Some(bar) => bar.suspend(|| eant_worker::logs::write_stderr(buf)),
+            None => eant_worker::logs::write_stderr(buf),
         }
+        Ok(())
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        std::io::stderr().flush()
+        let _ = std::io::stderr().flush();
+        Ok(())
     }
 }
 
@@ -126,8 +129,13 @@ impl ProgressDisplay {
         let elapsed = now - started;
         let rates = Rates::of(progress, elapsed);
         if BAR_ALLOWED.load(Ordering::Relaxed) {
-            self.draw(generation, progress, &rates);
-            return (rates, elapsed);
+            if !eant_worker::logs::stderr_lost() {
+                self.draw(generation, progress, &rates);
+                return (rates, elapsed);
+            }
+            // A terminal that went away gets no more drawing; the events go on (to the
+            // run's log file).
+            self.clear();
         }
         let due = self
             .last_event
