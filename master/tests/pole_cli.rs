@@ -297,10 +297,13 @@ fn pole_commands_refuse_bad_input_naming_it() {
 
 #[test]
 fn a_killed_pole_run_resumes_to_the_same_solution_and_counts() {
-    // Seed 54 solves DPNV in generation 8 (its committed record), so a kill after
-    // generation 0's checkpoint usually lands before the solution; if the run got there
-    // first, the resume must still report it.
-    let config = scratch("dpnv-resume.toml", "task = \"dpnv\"\nseed = 54\n");
+    // From the self-loop start seed 54 solves DPNV in generation 8 (its committed record in
+    // dpnv-self-loop.jsonl), so a kill after generation 0's checkpoint usually lands before
+    // the solution; if the run got there first, the resume must still report it.
+    let config = scratch(
+        "dpnv-resume.toml",
+        "task = \"dpnv\"\nseed = 54\ninitial_self_loop = true\n",
+    );
     let reference = out_dir("dpnv-reference");
     ok(master(&[
         "run",

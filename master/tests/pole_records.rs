@@ -11,14 +11,27 @@ use eant_tests::master;
 use serde_json::Value;
 
 /// Each published preset, and the `eval` flags that rebuild its task.
-const PRESETS: [(&str, &[&str]); 4] = [
+const PRESETS: [(&str, &[&str]); 8] = [
     ("dpv", &["--task", "dpv"]),
     ("dpnv", &["--task", "dpnv"]),
     (
         "dpnv-bias",
         &["--task", "dpnv", "--setting", "bias_input=true"],
     ),
+    ("dpnv-self-loop", &["--task", "dpnv"]),
+    (
+        "dpnv-bias-self-loop",
+        &["--task", "dpnv", "--setting", "bias_input=true"],
+    ),
     ("dpnv-per-iteration", &["--task", "dpnv"]),
+    (
+        "dpv-robust",
+        &["--task", "dpv", "--setting", "robust_success=12"],
+    ),
+    (
+        "dpnv-robust",
+        &["--task", "dpnv", "--setting", "robust_success=12"],
+    ),
 ];
 
 fn repository() -> PathBuf {
@@ -116,8 +129,11 @@ fn the_published_pole_summaries_follow_from_the_committed_records() {
 fn committed_pole_solutions_pass_with_their_recorded_scores_and_records_reproduce() {
     for (preset, task) in PRESETS {
         let records = records(preset);
-        // Every 20th solution, through the task's own test (`eval`).
-        for r in records.iter().step_by(20) {
+        // The robust variants' tests run 13 balances of 100,000 steps, and their DPV runs
+        // go on past their first solver: a smaller sample keeps a debug build quick.
+        let robust = preset.ends_with("-robust");
+        // Every 20th solution (40th), through the task's own test (`eval`).
+        for r in records.iter().step_by(if robust { 40 } else { 20 }) {
             let path = results().join(preset).join(format!("{}.json", r["seed"]));
             let mut args = vec!["eval", path.to_str().unwrap(), "--json"];
             args.extend_from_slice(task);
@@ -141,12 +157,17 @@ fn committed_pole_solutions_pass_with_their_recorded_scores_and_records_reproduc
         }
         // Two seeds rerun from their preset give their records and solutions: the cheapest,
         // and the cheapest solved after a restart or a structural change (generation ≥ 2),
-        // so that a debug build reruns them in seconds.
+        // so that a debug build reruns them in seconds (a robust variant: the cheapest).
         let cost = |r: &&Value| r["evaluations"].as_u64().unwrap_or(u64::MAX);
         let later = |r: &&Value| r["solved_in_generation"].as_u64().is_some_and(|g| g >= 2);
         let cheapest = records.iter().min_by_key(cost).unwrap();
         let cheapest_later = records.iter().filter(later).min_by_key(cost).unwrap();
-        for record in [cheapest, cheapest_later] {
+        let reruns = if robust {
+            vec![cheapest]
+        } else {
+            vec![cheapest, cheapest_later]
+        };
+        for record in reruns {
             let seed = record["seed"].as_u64().unwrap().to_string();
             let dir = std::env::temp_dir().join(format!(
                 "eant-pole-records-{}-{preset}-{seed}",
@@ -183,5 +204,41 @@ fn committed_pole_solutions_pass_with_their_recorded_scores_and_records_reproduc
             );
             let _ = std::fs::remove_dir_all(&dir);
         }
+    }
+}
+
+/// A DPV solution that balances 100,000 steps only from the exact standard start (seed 1's
+/// topples from 8 of the 12 nudged starts, experiments/results/pole/robustness.json) is
+/// solved under the spec's protocol and not under `robust_success`; a sturdy one is
+/// solved under both; a count beyond the 12 nudged starts, or on the single pole, is
+/// refused by name.
+#[test]
+fn robust_success_refuses_a_solution_a_nudge_topples() {
+    let solved = |seed: u64, robust: &[&str]| -> bool {
+        let path = results().join(format!("dpv/{seed}.json"));
+        let mut args = vec!["eval", path.to_str().unwrap(), "--json", "--task", "dpv"];
+        args.extend_from_slice(robust);
+        let eval: Value = serde_json::from_slice(&ok(master(&args)).stdout).unwrap();
+        assert_eq!(eval["steps"], 100_000, "seed {seed}");
+        eval["solved"].as_bool().unwrap()
+    };
+    let robust = ["--setting", "robust_success=12"];
+    assert!(solved(1, &[]));
+    assert!(!solved(1, &robust));
+    assert!(solved(2, &[]));
+    assert!(solved(2, &robust));
+    let path = results().join("dpv/2.json");
+    for (task, count) in [("dpv", "robust_success=13"), ("sp", "robust_success=1")] {
+        let out = master(&[
+            "eval",
+            path.to_str().unwrap(),
+            "--task",
+            task,
+            "--setting",
+            count,
+        ]);
+        assert!(!out.status.success());
+        let said = String::from_utf8_lossy(&out.stderr);
+        assert!(said.contains("pole.robust_success"), "{said}");
     }
 }

@@ -1,7 +1,7 @@
 //! Run configs read with the built-in tasks: the paper's defaults, presets, and the
 //! refusal of a bad key, named.
 
-use eant_common::config::Strategy;
+use eant_common::config::{RunConfig, Strategy};
 use eant_common::genome::Activation;
 use eant_tasks::pole::PoleSettings;
 use eant_tasks::servo::{PoseSet, ServoSettings};
@@ -126,8 +126,21 @@ fn the_pole_preset_files_are_the_built_in_presets() {
         let from_file = config_from_toml(&text).unwrap();
         assert_eq!(from_file, preset(task).unwrap(), "{path}");
     }
+    // DPNV's headline starts minimal, as NEAT and EANT did; the self-loop is a variant.
     let dpnv = preset("dpnv").unwrap();
-    assert!(dpnv.initial_self_loop && dpnv.restart_after == 1);
+    assert!(!dpnv.initial_self_loop && dpnv.restart_after == 1);
+    let path = format!(
+        "{}/../experiments/dpnv-self-loop.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let variant = config_from_toml(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(
+        variant,
+        RunConfig {
+            initial_self_loop: true,
+            ..dpnv
+        }
+    );
 }
 
 #[test]

@@ -15,7 +15,8 @@ pub struct PoleRuns {
     pub dpv: PathBuf,
     /// The single pole, 30 evaluations a job: solved in generation 0.
     pub sp: PathBuf,
-    /// DPNV, its preset: solved in generation 0 by its success test.
+    /// DPNV, its preset from the self-loop start (the labelled variant's, which has memory
+    /// from the start): solved in generation 0 by its success test.
     pub dpnv: PathBuf,
 }
 
@@ -51,7 +52,7 @@ pub fn pole_runs() -> &'static PoleRuns {
     RUNS.get_or_init(|| PoleRuns {
         dpv: run("dpv", "task = \"dpv\"\n[cmaes]\nmax_fevals = 100\n"),
         sp: run("sp", "task = \"sp\"\n[cmaes]\nmax_fevals = 30\n"),
-        dpnv: run("dpnv", "task = \"dpnv\"\n"),
+        dpnv: run("dpnv", "task = \"dpnv\"\ninitial_self_loop = true\n"),
     })
 }
 

@@ -64,11 +64,11 @@ impl TaskDefinition for PoleDefinition {
             // first solver's (both are the spec's counts).
             PoleKind::Dpv => config.runs_per_individual = 1,
             // Counted to the end of the generation whose best passes the test, small
-            // generations win: one structure, one run, from the smallest network with
-            // memory, started again whenever a generation brings no improvement.
+            // generations win: one structure, one run, started again whenever a
+            // generation brings no improvement. From the minimal structure, as NEAT and
+            // EANT started: the memory is for the search to find.
             PoleKind::Dpnv => {
                 config.generations = 300;
-                config.initial_self_loop = true;
                 config.max_population = 1;
                 config.runs_per_individual = 1;
                 config.max_results_per_individual = 1;
@@ -88,6 +88,18 @@ impl TaskDefinition for PoleDefinition {
                 key: "output_activation",
                 reason: "a pole task maps an output y to o = (y + 1)/2; a sigmoid's (0, 1) \
                          could only push one way (use tanh or linear)",
+            });
+        }
+        if settings.robust_success > super::robust::NUDGED_STARTS as u32 {
+            return Err(ConfigError::Unsupported {
+                key: "pole.robust_success",
+                reason: "there are 12 nudged starts (each state component up and down)",
+            });
+        }
+        if self.0 == PoleKind::Sp && settings.robust_success > 0 {
+            return Err(ConfigError::Unsupported {
+                key: "pole.robust_success",
+                reason: "the single pole is a smoke test with no long balance to perturb",
             });
         }
         if self.0 == PoleKind::Sp && settings.cart_friction {
@@ -145,6 +157,11 @@ impl TaskReport for PoleReport {
         if kind == PoleKind::Dpnv {
             json["long_test_steps"] = serde_json::json!(a.long_test_steps);
             json["generalization"] = serde_json::json!(a.generalization);
+        }
+        if settings.robust_success > 0 {
+            // DPV's success is then a test too; say it ran, and with how many nudges.
+            json["long_test_steps"] = serde_json::json!(a.long_test_steps);
+            json["robust_success"] = settings.robust_success.into();
         }
         let on_off = |on: bool| if on { "on" } else { "off" };
         let mut text = format!(

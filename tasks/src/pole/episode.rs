@@ -222,43 +222,54 @@ pub fn generalization_starts() -> Vec<State> {
     starts
 }
 
-/// The long test, then, if it passes, the generalisation test.
+/// The long test from the standard start and from the first `nudges` nudged starts,
+/// then, if they pass, the generalisation test on `starts` (DPNV), or none (DPV with
+/// `robust_success`).
 pub fn success_test(
     physics: &Physics,
     observe: Observe,
     inputs: &mut [f64],
     controller: &mut dyn Controller,
-    starts: &[State],
+    nudges: usize,
+    starts: Option<&[State]>,
 ) -> SuccessTest {
-    let one_by_one = |controller: &mut dyn Controller, inputs: &mut [f64]| {
-        let episodes = starts.iter().map(|start| {
-            run_episode(
-                physics,
-                observe,
-                inputs,
-                controller,
-                start,
-                GRUAU_STEPS,
-                false,
-            )
-        });
-        Ok::<_, std::convert::Infallible>(episodes.collect())
-    };
-    match success_test_with(physics, observe, inputs, controller, one_by_one) {
+    let one_by_one = starts.map(|starts| {
+        move |controller: &mut dyn Controller, inputs: &mut [f64]| {
+            let episodes = starts.iter().map(|start| {
+                run_episode(
+                    physics,
+                    observe,
+                    inputs,
+                    controller,
+                    start,
+                    GRUAU_STEPS,
+                    false,
+                )
+            });
+            Ok::<_, std::convert::Infallible>(episodes.collect())
+        }
+    });
+    match success_test_with(physics, observe, inputs, controller, nudges, one_by_one) {
         Ok(test) => test,
         Err(never) => match never {},
     }
 }
 
-/// The long test, then, if it passes, the generalisation episodes that `generalization`
-/// runs (one by one or side by side), scored against the pass and win thresholds.
-pub(super) fn success_test_with<E>(
+/// The long test (from the standard start, then from the first `nudges` nudged starts),
+/// then, if it passes, the generalisation episodes that `generalization` runs (one by one
+/// or side by side), scored against the pass and win thresholds; without
+/// `generalization`, the long test alone decides.
+pub(super) fn success_test_with<E, G>(
     physics: &Physics,
     observe: Observe,
     inputs: &mut [f64],
     controller: &mut dyn Controller,
-    generalization: impl FnOnce(&mut dyn Controller, &mut [f64]) -> Result<Vec<Episode>, E>,
-) -> Result<SuccessTest, E> {
+    nudges: usize,
+    generalization: Option<G>,
+) -> Result<SuccessTest, E>
+where
+    G: FnOnce(&mut dyn Controller, &mut [f64]) -> Result<Vec<Episode>, E>,
+{
     let long = run_episode(
         physics,
         observe,
@@ -270,15 +281,34 @@ pub(super) fn success_test_with<E>(
     );
     // An episode simulates its balanced steps and the failing one, if any.
     let simulated = |e: &Episode, max: u64| (e.balanced + 1).min(max);
-    let long_steps = simulated(&long, LONG_STEPS);
+    let mut steps = simulated(&long, LONG_STEPS);
+    let failed = |steps| SuccessTest {
+        long_test_steps: long.balanced,
+        generalization: None,
+        passed: false,
+        steps,
+    };
     if long.balanced < LONG_STEPS {
+        return Ok(failed(steps));
+    }
+    for k in 0..nudges {
+        let start = super::robust::nudged_start(k);
+        let nudged = run_episode(
+            physics, observe, inputs, controller, &start, LONG_STEPS, false,
+        );
+        steps += simulated(&nudged, LONG_STEPS);
+        if nudged.balanced < LONG_STEPS {
+            return Ok(failed(steps));
+        }
+    }
+    let Some(generalization) = generalization else {
         return Ok(SuccessTest {
             long_test_steps: long.balanced,
             generalization: None,
-            passed: false,
-            steps: long_steps,
+            passed: true,
+            steps,
         });
-    }
+    };
     let episodes = generalization(controller, inputs)?;
     let score = episodes
         .iter()
@@ -289,6 +319,6 @@ pub(super) fn success_test_with<E>(
         long_test_steps: long.balanced,
         generalization: Some(score),
         passed: score >= GENERALIZATION_WIN,
-        steps: long_steps + generalization_steps,
+        steps: steps + generalization_steps,
     })
 }

@@ -8,6 +8,7 @@ mod episode;
 mod lanes;
 pub mod outcome;
 pub mod physics;
+pub mod robust;
 pub mod seeds;
 pub mod table;
 mod tools;
@@ -85,6 +86,17 @@ pub struct PoleSettings {
     /// protocol). Off, the spec's: once per generation, after all of its jobs, the
     /// generation's best by Gruau fitness takes the test.
     pub test_each_iteration: bool,
+    /// DPV and DPNV: the success test also requires the 100,000-step balance from the
+    /// first K of the 12 nudged starts (each state component moved by 1e-9 of its scale,
+    /// up then down), so that a controller a rounding topples does not count (a variant,
+    /// not the spec's protocol). Makes DPV's success a test of each generation's best, as
+    /// DPNV's. 0, the spec's: the standard start alone.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub robust_success: u32,
+}
+
+fn is_zero(k: &u32) -> bool {
+    *k == 0
 }
 
 /// Everything reported about one controller on a pole task.
@@ -140,6 +152,10 @@ impl PoleTask {
         // were pinned before the switch existed (older workers are refused by version).
         if settings.test_each_iteration && kind == PoleKind::Dpnv {
             h.str("test each iteration");
+        }
+        if settings.robust_success > 0 {
+            h.str("robust success").u64(settings.robust_success.into());
+            h.f64(robust::NUDGE);
         }
         for v in [
             physics::CART_MASS,
@@ -234,17 +250,41 @@ impl PoleTask {
         }
     }
 
-    /// DPNV's success test of `controller` (none for the other tasks).
+    /// Whether the success test is a test of each generation's best (DPNV under the
+    /// spec's protocol; DPV and DPNV with `robust_success`).
+    fn tests_generations(&self) -> bool {
+        match self.kind {
+            PoleKind::Sp => false,
+            PoleKind::Dpv => self.settings.robust_success > 0,
+            PoleKind::Dpnv => !self.settings.test_each_iteration,
+        }
+    }
+
+    /// The success test of `controller`: DPNV's, and DPV's with `robust_success`; none for
+    /// the others, whose success is the fitness episode's.
     pub fn success_test(&self, controller: &mut dyn Controller) -> Option<SuccessTest> {
-        (self.kind == PoleKind::Dpnv).then(|| {
-            success_test(
+        let nudges = self.settings.robust_success as usize;
+        let test = match self.kind {
+            PoleKind::Sp => return None,
+            PoleKind::Dpv if nudges == 0 => return None,
+            PoleKind::Dpv => success_test(
                 &self.physics,
                 self.kind.observe(),
                 &mut self.inputs_buffer(),
                 controller,
-                &self.starts,
-            )
-        })
+                nudges,
+                None,
+            ),
+            PoleKind::Dpnv => success_test(
+                &self.physics,
+                self.kind.observe(),
+                &mut self.inputs_buffer(),
+                controller,
+                nudges,
+                Some(&self.starts),
+            ),
+        };
+        Some(test)
     }
 
     /// Everything about `controller` on this task.
@@ -386,16 +426,23 @@ impl Evaluator for PoleEvaluator<'_> {
 
     fn success_rule(&self) -> SuccessRule {
         match self.task.kind {
+            // Runs never test when the generation does.
+            _ if self.task.tests_generations() => SuccessRule::None,
             PoleKind::Sp | PoleKind::Dpv => SuccessRule::ZeroError,
-            // Under the spec's protocol runs never test: the generation does.
-            PoleKind::Dpnv if self.task.settings.test_each_iteration => SuccessRule::Tested,
-            PoleKind::Dpnv => SuccessRule::None,
+            PoleKind::Dpnv => SuccessRule::Tested,
         }
     }
 
     fn success_test(&mut self, params: &[f64]) -> Result<Option<SuccessTest>, TaskError> {
-        if self.task.kind != PoleKind::Dpnv {
-            return Ok(None);
+        let nudges = self.task.settings.robust_success as usize;
+        match self.task.kind {
+            PoleKind::Sp => return Ok(None),
+            PoleKind::Dpv if nudges == 0 => return Ok(None),
+            PoleKind::Dpv => {
+                let mut controller = self.controller(params)?;
+                return Ok(self.task.success_test(&mut controller));
+            }
+            PoleKind::Dpnv => {}
         }
         check_finite(params)?;
         // Borrowed field by field, so the lanes can be borrowed beside the controller.
@@ -417,7 +464,8 @@ impl Evaluator for PoleEvaluator<'_> {
             self.task.kind.observe(),
             &mut self.task.inputs_buffer(),
             &mut controller,
-            side_by_side,
+            nudges,
+            Some(side_by_side),
         )?;
         Ok(Some(test))
     }
@@ -468,8 +516,9 @@ impl Task for PoleTask {
         self.evaluator_on(genome, Kernel::Auto)
     }
 
-    /// DPNV under the spec's protocol: each generation's best takes the success test.
+    /// DPNV under the spec's protocol, and DPV and DPNV with `robust_success`: each
+    /// generation's best takes the success test.
     fn tests_each_generation(&self) -> bool {
-        self.kind == PoleKind::Dpnv && !self.settings.test_each_iteration
+        self.tests_generations()
     }
 }

@@ -54,6 +54,9 @@ pub struct Outcome {
     pub bias_input: bool,
     /// The long pole's angle at the standard start, rad.
     pub start_angle: f64,
+    /// `[pole] robust_success`, where set: the nudged starts the success test also ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robust_success: Option<u32>,
     /// DPNV: when the success test runs: "generation" (the spec's protocol: each
     /// generation's best, after all of its jobs) or "iteration" (the variant that tests
     /// every CMA-ES iteration's best inside the runs).
@@ -107,7 +110,8 @@ impl Outcome {
             cart_friction: settings.cart_friction,
             bias_input: settings.bias_input,
             start_angle: START_ANGLE,
-            success_test: (task.kind() == PoleKind::Dpnv).then_some(
+            robust_success: (settings.robust_success > 0).then_some(settings.robust_success),
+            success_test: (task.kind() == PoleKind::Dpnv || settings.robust_success > 0).then_some(
                 if task.tests_each_generation() {
                     "generation"
                 } else {
