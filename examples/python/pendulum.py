@@ -17,9 +17,14 @@ class Pendulum(eant.GymTask):
     """Gymnasium's Pendulum-v1 (3 inputs, 1 output): the torque from the pendulum's angle and speed."""
 
     env_id = "Pendulum-v1"
+    # The observation as Gymnasium gives it: cos θ, sin θ and the speed in rad/s. Scaled
+    # onto [-1, 1] (the speed by its bound of 8), the speed near the bottom is too faint
+    # for the start's small weights, and a quarter of the CMA-ES runs on the tuning seeds
+    # settled on a controller that never pumps itself up; raw, none of those five did.
+    scale_observations = False
     # EANT's generation 0 started from a 3-8-1 network (tanh, with biases): three CMA-ES
     # runs of up to 2,000 evaluations on its 41 weights, each evaluation 20 episodes.
-    # More generations would grow it. Tuned on seeds 101-103; the README reports seed 1.
+    # More generations would grow it. Tuned on seeds 101-121; the README reports seed 1.
     preset = {
         "output_activation": "tanh",
         "initial_hidden": 8,

@@ -18,7 +18,7 @@ sys.path.insert(0, str(EXAMPLES))
 # (example module, class, env id, results folder, the published held-out return, the
 # replay's flags for the task's observation)
 PUBLISHED = [
-    ("pendulum", "Pendulum", "Pendulum-v1", "pendulum", -396.89, []),
+    ("pendulum", "Pendulum", "Pendulum-v1", "pendulum", -158.28, ["--raw"]),
     ("lunar_lander", "LunarLander", "LunarLanderContinuous-v3", "lunar_lander", 229.55, ["--raw"]),
 ]
 
