@@ -264,27 +264,20 @@ impl PoleTask {
     /// the others, whose success is the fitness episode's.
     pub fn success_test(&self, controller: &mut dyn Controller) -> Option<SuccessTest> {
         let nudges = self.settings.robust_success as usize;
-        let test = match self.kind {
+        let generalization = match self.kind {
             PoleKind::Sp => return None,
             PoleKind::Dpv if nudges == 0 => return None,
-            PoleKind::Dpv => success_test(
-                &self.physics,
-                self.kind.observe(),
-                &mut self.inputs_buffer(),
-                controller,
-                nudges,
-                None,
-            ),
-            PoleKind::Dpnv => success_test(
-                &self.physics,
-                self.kind.observe(),
-                &mut self.inputs_buffer(),
-                controller,
-                nudges,
-                Some(&self.starts),
-            ),
+            PoleKind::Dpv => None,
+            PoleKind::Dpnv => Some(self.starts.as_slice()),
         };
-        Some(test)
+        Some(success_test(
+            &self.physics,
+            self.kind.observe(),
+            &mut self.inputs_buffer(),
+            controller,
+            nudges,
+            generalization,
+        ))
     }
 
     /// Everything about `controller` on this task.
