@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use crate::genome::{Activation, MutationSettings};
+use crate::genome::{Activation, MutationSettings, Recurrence};
 use crate::optim::{CmaesSettings, EsSettings};
 
 /// Why a configuration was refused; the message names the key.
@@ -273,6 +273,11 @@ pub struct RunConfig {
     /// `generations = 1` the run is CMA-ES on that fixed topology, the baseline EANT's
     /// structure search has to beat at equal evaluations.
     pub initial_hidden: Option<usize>,
+    /// Recurrent connections of the `initial_hidden` network's hidden layer (with no
+    /// hidden neuron, of its outputs): `none`, `self` (each neuron fed by its own previous
+    /// value) or `full` (each fed by the previous values of the whole layer). A fixed
+    /// recurrent topology for the baselines of tasks with hidden state.
+    pub initial_recurrence: Recurrence,
     /// Start from the smallest network with memory instead: the one output fed by every
     /// input and by its own previous value (the pole tasks; Kassahun's minimal network
     /// for DPNV has such a self-recurrent neuron).
@@ -320,6 +325,7 @@ impl RunConfig {
             es: EsConfig::default(),
             output_activation: Activation::Linear,
             initial_hidden: None,
+            initial_recurrence: Recurrence::FeedForward,
             initial_self_loop: false,
             trace_runs: false,
             sections: BTreeMap::new(),
@@ -462,6 +468,12 @@ impl RunConfig {
             return Err(ConfigError::Unsupported {
                 key: "initial_self_loop",
                 reason: "a run starts from one structure: initial_hidden or the self-loop, not both",
+            });
+        }
+        if !self.initial_recurrence.is_feed_forward() && self.initial_hidden.is_none() {
+            return Err(ConfigError::Unsupported {
+                key: "initial_recurrence",
+                reason: "it wires the initial_hidden network; set initial_hidden too",
             });
         }
         if self.max_total_fevals == Some(0) {

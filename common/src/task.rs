@@ -185,9 +185,13 @@ pub fn initial_genome(
     }
     Ok(match config.initial_hidden {
         None => Genome::minimal_with(inputs, outputs, config.output_activation)?,
-        Some(hidden) => {
-            Genome::one_hidden_layer_with(inputs, hidden, outputs, config.output_activation)?
-        }
+        Some(hidden) => Genome::one_hidden_layer_recurrent(
+            inputs,
+            hidden,
+            outputs,
+            config.output_activation,
+            config.initial_recurrence,
+        )?,
     })
 }
 

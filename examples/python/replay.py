@@ -8,9 +8,12 @@ numpy with the platform's tanh: a replay needs the same policy, not the same las
 The observation and action follow GymTask's rules (docs/python.md, section 3): finite
 observation bounds mapped onto [-1, 1], outputs mapped from [-1, 1] onto the action box
 and clipped (or their argmax for a discrete action); `--raw` passes the observation as it
-is (a task with `scale_observations = False`). `--mask` sets those observation
-components to 0 first, as a velocity-masked task does. The episodes are the held-out
-ones, reset seeds 2^31 + k. Prints the average return as JSON; `--bar R` exits 1 below R.
+is (a task with `scale_observations = False`). `--mask 1,3` wraps the environment in
+the RL Zoo's masking, which multiplies those observation components by 0 (its
+MaskVelocityWrapper, written out below); a network with fewer inputs than the
+observation has components (a GymTask with `masked`) reads the others. The episodes are
+the held-out ones, reset seeds 2^31 + k. Prints the average return as JSON; `--bar R`
+exits 1 below R.
 """
 
 import argparse
@@ -36,6 +39,7 @@ class GenomeNetwork:
         if genome.get("format") != "eant-genome/1":
             raise ValueError("not an eant-genome/1 file")
         self.genes = genome["genes"]
+        self.inputs = genome["inputs"]
         count = len(self.genes)
         # Where each gene's subtree ends, from the right: a leaf is one gene long.
         self.ends = [0] * (count + 1)
@@ -87,6 +91,18 @@ class GenomeNetwork:
         return outputs
 
 
+class MaskVelocity(gym.ObservationWrapper):
+    """The RL Baselines3 Zoo's MaskVelocityWrapper: the observation times a 0/1 mask."""
+
+    def __init__(self, env, indices):
+        super().__init__(env)
+        self.mask = np.ones_like(env.observation_space.sample())
+        self.mask[indices] = 0.0
+
+    def observation(self, observation):
+        return observation * self.mask
+
+
 def affine_of(space):
     low = np.asarray(space.low, dtype=np.float64)
     high = np.asarray(space.high, dtype=np.float64)
@@ -106,11 +122,20 @@ def main():
     args = parser.parse_args()
     with open(args.genome) as f:
         net = GenomeNetwork(json.load(f))
-    env = gym.make(args.env_id)
     masked = [int(k) for k in args.mask.split(",") if k]
+    env = gym.make(args.env_id)
     centre, scale = affine_of(env.observation_space)
+    if masked:
+        env = MaskVelocity(env, masked)
     if args.raw:
         centre, scale = np.zeros_like(centre), np.ones_like(scale)
+    # The components the network reads: all, or those the mask leaves.
+    kept = np.arange(len(centre))
+    if net.inputs != len(centre):
+        kept = np.array([i for i in kept if i not in masked])
+        if net.inputs != len(kept):
+            sys.exit(f"the network reads {net.inputs} inputs; the observation has "
+                     f"{len(centre)} components, {len(kept)} of them unmasked")
     discrete = isinstance(env.action_space, gym.spaces.Discrete)
     returns = []
     for k in range(args.episodes):
@@ -119,8 +144,7 @@ def main():
         total, done = 0.0, False
         while not done:
             obs = np.asarray(obs, dtype=np.float64)
-            obs[masked] = 0.0
-            out = net((obs - centre) * scale)
+            out = net(((obs - centre) * scale)[kept])
             if discrete:
                 action = int(np.argmax(out))
             else:

@@ -115,6 +115,12 @@ enum Command {
         /// Add the runs' median curve (against evaluations, of each run's best so far).
         #[arg(long)]
         median: bool,
+        /// Mark a point, e.g. a published result: X,Y,LABEL; repeatable.
+        #[arg(long = "mark", value_parser = plot::parse_mark)]
+        marks: Vec<plot::Mark>,
+        /// Draw a horizontal line, e.g. a task's bar: Y,LABEL; repeatable.
+        #[arg(long = "line", value_parser = plot::parse_line)]
+        lines: Vec<(String, f64)>,
     },
     /// The results table (Markdown) from run directories: for servo3 runs each
     /// champion's error on both pose sets, its size, the evaluations and the wall time so
@@ -304,12 +310,16 @@ fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {
             x_axis,
             title,
             median,
+            marks,
+            lines,
         } => {
             let options = plot::PlotOptions {
                 log_scale: log,
                 x_axis,
                 title,
                 median,
+                marks,
+                lines,
             };
             plot::plot(&registry, &runs, &out, &options)?
         }

@@ -4,6 +4,7 @@ tasks registered.
     python -m eant run --task mymodule:Pendulum [--processes N] [eant-master run flags]
     python -m eant worker --master URL --task mymodule:Pendulum [--processes N] [flags]
     python -m eant eval champion.json --task mymodule:Pendulum
+    python -m eant plot RUN... --task mymodule:Pendulum --out fig.svg   (and table)
     python -m eant COMMAND ...        (any other eant-master command)
 
 `--task MODULE:CLASS` (or `path/to/file.py:CLASS`) imports the class and registers it
@@ -64,6 +65,15 @@ def _take_option(args: list[str], name: str) -> tuple[list[str], str | None]:
     return rest, value
 
 
+def _without_task(args: list[str]) -> list[str]:
+    """`args` without their `--task NAME` pairs (the tasks are registered)."""
+    rest = list(args)
+    while "--task" in rest:
+        i = rest.index("--task")
+        del rest[i : i + 2]
+    return rest
+
+
 def _worker(args: list[str]) -> int:
     args, processes = _take_option(args, "--processes")
     if processes is not None:
@@ -74,9 +84,7 @@ def _worker(args: list[str]) -> int:
             return _worker_processes(args, count)
     args, adapters, _ = _take_tasks(args)
     # The worker's own flags have no --task: its tasks are registered.
-    while "--task" in args:
-        i = args.index("--task")
-        del args[i : i + 2]
+    args = _without_task(args)
     if not any(a == "--threads" or a.startswith("--threads=") for a in args):
         # A Python task's evaluations take the interpreter one at a time: one thread
         # each, one process per core (`--processes`).
@@ -141,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
                 count = _count("--processes", processes)
                 return USAGE_ERROR if count is None else _run_with_processes(rest, count)
         args, adapters, _ = _take_tasks(args)
+        if args and args[0] in ("plot", "table"):
+            # They read run folders: `--task` only registers the runs' task.
+            args = _without_task(args)
         return _eant.master_main(["eant", *args], adapters)
     except _eant.EantError as err:
         print(f"eant: {err}", file=sys.stderr)

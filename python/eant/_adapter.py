@@ -19,6 +19,8 @@ import re
 import sys
 from typing import Any
 
+import numpy as np
+
 from . import _eant
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
@@ -257,6 +259,7 @@ class Built:
         self.inputs = _count(self.name, "inputs", task.inputs)
         self.outputs = _count(self.name, "outputs", task.outputs)
         self.maximize = bool(getattr(task, "maximize", False))
+        self.tested = callable(getattr(task, "success_test", None))
         extra = task.fingerprint_extra() if hasattr(task, "fingerprint_extra") else ""
         self.fingerprint = hashlib.sha256(
             "\n".join(
@@ -284,6 +287,24 @@ class Built:
         if not math.isfinite(value):
             raise _eant.TaskError(f"evaluate returned {value}")
         return -value if self.maximize else value
+
+    def success(self, network: Any) -> tuple[bool, int] | None:
+        """The task's `success_test(network)`: None (not tested) or (passed, env steps)."""
+        outcome = self.task.success_test(network)
+        if outcome is None:
+            return None
+        if (
+            not isinstance(outcome, tuple)
+            or len(outcome) != 2
+            or not isinstance(outcome[0], (bool, np.bool_))
+            or isinstance(outcome[1], bool)
+            or not isinstance(outcome[1], numbers.Integral)
+            or outcome[1] < 0
+        ):
+            raise _eant.TaskError(
+                f"success_test returned {outcome!r}, not None or (passed, steps)"
+            )
+        return bool(outcome[0]), int(outcome[1])
 
     def report_json(self, network: Any) -> str:
         """The task's `report(network)` (held-out scores and the like), as JSON."""

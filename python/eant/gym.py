@@ -8,14 +8,22 @@ average return over `Settings.episodes` episodes. Everything is stated once, her
   [-1, 1] per component (a component with an infinite bound is passed as it is); with
   `scale_observations = False`, every component is passed as it is (for bounds far
   wider than the values, as LunarLander's ±10 on velocities that stay within ±2);
-  override `observation(obs)` to change it (to mask components, say).
+  override `observation(obs)` to change it. `masked = (i, ...)`: those components are
+  hidden from the network, as the RL Zoo's MaskVelocityWrapper hides the velocities
+  (which sets them to 0); here they are dropped, so the network has no input that is
+  always 0.
 * outputs -> action: for a `Box` action, output o in [-1, 1] is mapped affinely onto the
   box and clipped to it; for a `Discrete` action, the argmax of the outputs.
 * reset seeds: the fitting episodes' seeds are drawn from the run's seed (splitmix64,
   below [2^31)); the held-out episodes use the seeds 2^31 + k, so no held-out episode is
   ever fitted, and every run is scored on the same held-out episodes.
+* success test (`success_episodes` > 0): a candidate whose fitting return reaches
+  `success_bar` plays `success_episodes` more episodes (seeds from the run's seed, apart
+  from the fitting ones and below 2^31); an average at or above the bar there solves
+  the task and ends the run. Its steps steer the search, so they are counted.
 * env steps: this process's steps of `evaluate` and of the held-out report are counted
-  (`env_steps`, `heldout_env_steps`).
+  (`env_steps`, `heldout_env_steps`); a `StepTrace` on the class records the best
+  fitting return so far against them.
 """
 
 from __future__ import annotations
@@ -42,9 +50,88 @@ def fitting_seeds(seed: int, episodes: int) -> list[int]:
     return [splitmix64((seed << 20) + k) % HELDOUT_SEED_BASE for k in range(episodes)]
 
 
+def success_seeds(seed: int, episodes: int) -> list[int]:
+    """The reset seeds of a run's success test: below 2^31, apart from the fitting ones."""
+    return [splitmix64((seed << 20) + (1 << 19) + k) % HELDOUT_SEED_BASE for k in range(episodes)]
+
+
 def heldout_seeds(episodes: int) -> list[int]:
     """The reset seeds of the held-out episodes, the same for every run."""
     return [HELDOUT_SEED_BASE + k for k in range(episodes)]
+
+
+class StepTrace:
+    """The best fitting return so far against the env steps spent, in this process.
+
+    Set `Task.step_trace = StepTrace()` before a run in process (`eant.run` with one
+    thread): every evaluation of every instance of the class is counted, in order.
+    `points` holds one entry per checkpoint of env steps (1, 2, 3 and 5 x 10^k from
+    `first`), each with the best network so far as eant-genome/1 JSON; `improvements`
+    holds (env steps, evaluations, return) of every new best. A network that passes the
+    success test stays the best from then on (the run ends with it).
+    """
+
+    def __init__(self, first: int = 1000):
+        self.first = first
+        self.env_steps = 0
+        self.test_steps = 0
+        self.solved_at: int | None = None
+        self.evaluations = 0
+        self.best_return = -float("inf")
+        self.best_genome: str | None = None
+        self.points: list[dict[str, Any]] = []
+        self.improvements: list[tuple[int, int, float]] = []
+        self._next = first
+
+    @staticmethod
+    def checkpoints_after(value: int, first: int) -> int:
+        """The next checkpoint above `value`: 1, 2, 3, 5 x 10^k, at least `first`."""
+        scale = 1
+        while True:
+            for m in (1, 2, 3, 5):
+                mark = m * scale
+                if mark >= first and mark > value:
+                    return mark
+            scale *= 10
+
+    def record(self, steps: int, value: float, network: Any) -> None:
+        before = self.env_steps
+        self.env_steps += steps
+        self.evaluations += 1
+        # A checkpoint passed during this evaluation holds what was best before it.
+        while self.env_steps >= self._next and self.best_genome is not None:
+            self._point(self._next, before, self.evaluations - 1)
+            self._next = self.checkpoints_after(self._next, self.first)
+        if value > self.best_return and self.solved_at is None:
+            self.best_return = value
+            self.best_genome = network.to_json()
+            self.improvements.append((self.env_steps, self.evaluations, value))
+        if self.env_steps >= self._next:  # the very first evaluation passed checkpoints
+            self._next = self.checkpoints_after(self.env_steps, self.first)
+
+    def record_test(self, steps: int, passed: bool, network: Any) -> None:
+        """A success test's steps (they steer the search, so they count); the network
+        that passed it is the run's result from then on."""
+        before = self.env_steps
+        self.env_steps += steps
+        self.test_steps += steps
+        while self.env_steps >= self._next and self.best_genome is not None:
+            self._point(self._next, before, self.evaluations)
+            self._next = self.checkpoints_after(self._next, self.first)
+        if passed and self.solved_at is None:
+            self.solved_at = self.env_steps
+            self.best_genome = network.to_json()
+
+    def _point(self, mark: int, steps: int, evaluations: int) -> None:
+        self.points.append({"checkpoint": mark, "env_steps": steps,
+                            "evaluations": evaluations,
+                            "return": self.best_return, "genome": self.best_genome})
+
+    def final_point(self) -> dict[str, Any]:
+        """The best so far at the end of the run."""
+        return {"checkpoint": None, "env_steps": self.env_steps,
+                "evaluations": self.evaluations, "return": self.best_return,
+                "genome": self.best_genome}
 
 
 class GymTask:
@@ -58,8 +145,12 @@ class GymTask:
     maximize = True
     #: Map finite observation bounds onto [-1, 1]; False: the observation as it is.
     scale_observations = True
+    #: Observation components hidden from the network (dropped from its inputs).
+    masked: tuple[int, ...] = ()
     #: Engine settings for this task: tanh outputs cover an action box exactly.
     preset: dict[str, Any] = {"output_activation": "tanh"}
+    #: A `StepTrace` to record this process's evaluations in, or None.
+    step_trace: StepTrace | None = None
 
     @dataclasses.dataclass
     class Settings:
@@ -71,6 +162,14 @@ class GymTask:
         heldout_episodes: int = dataclasses.field(
             default=100, metadata={"doc": "held-out episodes of the report (seeds 2^31 + k)"}
         )
+        success_episodes: int = dataclasses.field(
+            default=0,
+            metadata={"doc": "episodes of the success test that ends a run; 0: no test"},
+        )
+        success_bar: float = dataclasses.field(
+            default=0.0,
+            metadata={"doc": "the average return that passes the success test"},
+        )
 
         def __post_init__(self) -> None:
             if not 1 <= self.episodes <= 10_000:
@@ -79,6 +178,12 @@ class GymTask:
                 raise ValueError(
                     f"heldout_episodes = {self.heldout_episodes} is outside [0, 100000]"
                 )
+            if not 0 <= self.success_episodes <= 10_000:
+                raise ValueError(
+                    f"success_episodes = {self.success_episodes} is outside [0, 10000]"
+                )
+            if not np.isfinite(self.success_bar):
+                raise ValueError(f"success_bar = {self.success_bar} is not a finite number")
 
     def __init__(self, settings: Any = None, seed: int = 1):
         import gymnasium
@@ -89,6 +194,11 @@ class GymTask:
         self._read_spaces()
         self.fitting_seeds = fitting_seeds(seed, self.settings.episodes)
         self.heldout_seeds = heldout_seeds(self.settings.heldout_episodes)
+        self.success_seeds = success_seeds(seed, self.settings.success_episodes)
+        if not self.success_seeds:
+            self.success_test = None  # no test: the engine then asks for none
+        # The fitting returns of the latest evaluations, by weights, for the test's gate.
+        self._fitted: dict[bytes, float] = {}
         self.env_steps = 0
         self.heldout_env_steps = 0
 
@@ -108,8 +218,12 @@ class GymTask:
         if not type(self).scale_observations:
             finite = np.zeros_like(finite)
         low, high = np.where(finite, low, -1.0), np.where(finite, high, 1.0)
-        self._obs_centre = np.where(finite, (high + low) / 2, 0.0)
-        self._obs_scale = np.where(finite, 2.0 / (high - low), 1.0)
+        masked = list(type(self).masked)
+        if any(not 0 <= i < obs_space.shape[0] for i in masked) or len(set(masked)) != len(masked):
+            raise TypeError(f"masked = {type(self).masked} is not a set of indices of {obs_space}")
+        self._kept = np.array([i for i in range(obs_space.shape[0]) if i not in masked])
+        self._obs_centre = np.where(finite, (high + low) / 2, 0.0)[self._kept]
+        self._obs_scale = np.where(finite, 2.0 / (high - low), 1.0)[self._kept]
         action_space = self.env.action_space
         if isinstance(action_space, spaces.Discrete):
             self._discrete = True
@@ -121,11 +235,12 @@ class GymTask:
             self.outputs = int(action_space.shape[0])
         else:
             raise TypeError(f"GymTask acts in a Discrete or 1-D Box space, not {action_space}")
-        self.inputs = int(obs_space.shape[0])
+        self.inputs = len(self._kept)
 
     def observation(self, obs: Any) -> np.ndarray:
         """The network's inputs for an observation (see the module's doc)."""
-        return (np.asarray(obs, dtype=np.float64) - self._obs_centre) * self._obs_scale
+        kept = np.asarray(obs, dtype=np.float64)[self._kept]
+        return (kept - self._obs_centre) * self._obs_scale
 
     def action(self, outputs: np.ndarray) -> Any:
         """The action for the network's outputs (see the module's doc)."""
@@ -159,12 +274,33 @@ class GymTask:
         """The average return over the fitting episodes."""
         value, steps = self.average_return(network, self.fitting_seeds)
         self.env_steps += steps
+        if self.step_trace is not None:
+            self.step_trace.record(steps, value, network)
+        if self.success_seeds:
+            if len(self._fitted) >= 4096:
+                self._fitted.clear()
+            self._fitted[network.weights.tobytes()] = value
         return value
+
+    def success_test(self, network: Any) -> tuple[bool, int] | None:
+        """None below the bar on the fitting episodes; else whether the success episodes'
+        average reaches it, and their env steps."""
+        fitted = self._fitted.get(network.weights.tobytes())
+        if fitted is None or fitted < self.settings.success_bar:
+            return None
+        value, steps = self.average_return(network, self.success_seeds)
+        self.env_steps += steps
+        passed = value >= self.settings.success_bar
+        if self.step_trace is not None:
+            self.step_trace.record_test(steps, passed, network)
+        return passed, steps
 
     def report(self, network: Any) -> dict[str, Any]:
         """The average return over the fitting and over the held-out episodes."""
         fitted, _ = self.average_return(network, self.fitting_seeds)
         fields: dict[str, Any] = {"return": fitted}
+        if self.step_trace is not None:  # the run's env steps so far, in process
+            fields["env_steps"] = self.step_trace.env_steps
         if self.heldout_seeds:
             value, steps = self.average_return(network, self.heldout_seeds)
             self.heldout_env_steps += steps

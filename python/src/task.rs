@@ -14,7 +14,7 @@ use eant_common::driver::RunSummary;
 use eant_common::genome::Genome;
 use eant_common::optim::Candidates;
 use eant_common::registry::{Evaluation, JsonMap, RunEnd, TaskReport};
-use eant_common::task::{Evaluator, Fingerprint, Task, TaskError};
+use eant_common::task::{Evaluator, Fingerprint, SuccessRule, SuccessTest, Task, TaskError};
 use pyo3::prelude::*;
 use pyo3::types::PyString;
 
@@ -28,7 +28,9 @@ pub struct PyTask {
     inputs: usize,
     outputs: usize,
     fingerprint: String,
-    /// The adapter's `Built`: `error(network)` and `report(network)`.
+    /// Whether the task has a `success_test`, which then stops a run it passes.
+    tested: bool,
+    /// The adapter's `Built`: `error(network)`, `success(network)` and `report(network)`.
     built: Py<PyAny>,
     lock: Mutex<()>,
 }
@@ -57,6 +59,9 @@ impl PyTask {
         let own: String = read("fingerprint")?
             .extract()
             .map_err(|e| format!("fingerprint: {e}"))?;
+        let tested: bool = read("tested")?
+            .extract()
+            .map_err(|e| format!("tested: {e}"))?;
         let fingerprint = Fingerprint::default()
             .str("eant-python-task/1")
             .str(&own)
@@ -67,6 +72,7 @@ impl PyTask {
             inputs,
             outputs,
             fingerprint,
+            tested,
             built: built.unbind(),
             lock: Mutex::new(()),
         })
@@ -104,6 +110,33 @@ impl PyTask {
                 "evaluate gave {}, not a number",
                 value.repr().map_or_else(|_| "?".into(), |r| r.to_string())
             ))
+        })
+    }
+
+    /// The task's `success_test` of `network`: whether it passed and the env steps the
+    /// test took.
+    fn success_of(
+        &self,
+        structure: &Arc<Compiled>,
+        params: &[f64],
+    ) -> Result<Option<SuccessTest>, TaskError> {
+        self.with_python(|py, built| {
+            let network = Network::with_weights(Arc::clone(structure), params)
+                .and_then(|n| Py::new(py, n))
+                .map_err(|err| self.failed(exception_text(py, &err)))?;
+            let outcome: Option<(bool, u64)> = built
+                .call_method1("success", (network,))
+                .and_then(|v| v.extract())
+                .map_err(|err| self.failed(exception_text(py, &err)))?;
+            // A candidate the task did not test is a test failed in no steps: the
+            // engine's accounting counts one test per iteration.
+            let (passed, steps) = outcome.unwrap_or((false, 0));
+            Ok(Some(SuccessTest {
+                long_test_steps: 0,
+                generalization: None,
+                passed,
+                steps,
+            }))
         })
     }
 
@@ -163,6 +196,21 @@ impl Evaluator for PyEvaluator<'_> {
         eant_common::task::check_finite(params)?;
         self.task
             .with_python(|py, built| self.task.error_of(py, built, &self.structure, params))
+    }
+
+    fn success_rule(&self) -> SuccessRule {
+        if self.task.tested {
+            SuccessRule::Tested
+        } else {
+            SuccessRule::None
+        }
+    }
+
+    fn success_test(&mut self, params: &[f64]) -> Result<Option<SuccessTest>, TaskError> {
+        if !self.task.tested {
+            return Ok(None);
+        }
+        self.task.success_of(&self.structure, params)
     }
 
     /// The whole batch in one visit to the interpreter.
@@ -229,15 +277,30 @@ impl TaskReport for PyReport {
         })
     }
 
+    /// The champion's report; for a run its success test ended, the solver's too, and
+    /// the solver itself in `solution.json` (the champion is the best by error, which a
+    /// solver may only tie).
     fn run_end(&self, _config: &RunConfig, summary: &RunSummary) -> Result<RunEnd, TaskError> {
-        let fields = self.task.report_of(&summary.champion.genome)?;
-        if fields.is_empty() {
-            return Ok(RunEnd::default());
+        let mut fields = self.task.report_of(&summary.champion.genome)?;
+        let mut end = RunEnd::default();
+        if !fields.is_empty() {
+            end.lines
+                .push(format!("champion: {}", format_fields(&fields)));
         }
-        Ok(RunEnd {
-            lines: vec![format!("champion: {}", format_fields(&fields))],
-            record: Some(serde_json::Value::Object(fields)),
-            ..RunEnd::default()
-        })
+        if let Some(solution) = &summary.solution {
+            let solved = self.task.report_of(&solution.genome)?;
+            end.lines.push(format!(
+                "solution (generation {}): {}",
+                solution.generation,
+                format_fields(&solved)
+            ));
+            end.files
+                .push(("solution.json".into(), solution.genome.to_json()));
+            fields.insert("solution".into(), serde_json::Value::Object(solved));
+        }
+        if !fields.is_empty() {
+            end.record = Some(serde_json::Value::Object(fields));
+        }
+        Ok(end)
     }
 }

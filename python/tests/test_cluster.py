@@ -37,6 +37,21 @@ def test_python_workers_find_the_in_process_champion(tmp_path, masters, workers,
     assert len(registered) == count
 
 
+def test_a_success_test_solves_on_workers_as_in_process(tmp_path, masters, workers):
+    task = "testtasks:BalancedNoVel"
+    alone = tmp_path / "alone"
+    done = run_eant("run", "--task", task, "--seed", "3", "--in-process", "--out", str(alone))
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / "cluster"
+    master = masters(["--task", task, "--seed", "3", "--workers", "0", "--out", str(out)])
+    workers(master.address(), "--task", task, "--processes", "2")
+    assert master.finish() == 0, master.messages()
+    # The workers' tests pass the master's accounting, and solve where the run alone did.
+    for name in ("solution.json", "champion.json"):
+        assert (out / name).read_bytes() == (alone / name).read_bytes(), name
+    assert '"solved":true' in (out / "generations.jsonl").read_text()
+
+
 def test_a_worker_whose_task_source_differs_is_refused_by_name(tmp_path, masters):
     other = tmp_path / "other"
     other.mkdir()

@@ -1,6 +1,8 @@
 """GymTask: the network's shape from the spaces, the stated scalings, reset seeds from
 the run's seed and disjoint from the held-out ones, and episodes that replay exactly."""
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
@@ -87,3 +89,68 @@ def test_a_short_pendulum_run_reports_its_heldout_return(tmp_path):
     assert -2000 < last["champion_heldout_return"] < 0
     assert last["champion_heldout_episodes"] == 3
     assert last["champion_return"] == pytest.approx(-last["best_error"])
+
+
+class CartPoleNoVel(eant.GymTask):
+    env_id = "CartPole-v1"
+    masked = (1, 3)
+
+
+def test_masked_components_are_dropped_from_the_inputs():
+    task = CartPoleNoVel(seed=1)
+    assert (task.inputs, task.outputs) == (2, 2)
+    # Position (bound 4.8) and angle (bound 0.418 rad) scaled, the speeds gone.
+    np.testing.assert_allclose(task.observation([2.4, 9.0, -0.2095, -9.0]), [0.5, -0.5], atol=1e-3)
+
+    class Bad(eant.GymTask):
+        env_id = "CartPole-v1"
+        masked = (4,)
+
+    with pytest.raises(TypeError, match="masked"):
+        Bad(seed=1)
+
+
+def test_the_step_trace_counts_every_evaluation_and_keeps_the_best_at_checkpoints():
+    from eant.gym import StepTrace
+
+    assert [StepTrace.checkpoints_after(v, 1000) for v in (0, 1000, 2500, 4999, 5000)] == [
+        1000, 2000, 3000, 5000, 10000]
+    trace = StepTrace(first=1000)
+    nets = [zero_network(2, 2) for _ in range(3)]
+    trace.record(600, 10.0, nets[0])
+    trace.record(600, 5.0, nets[1])     # crosses 1,000: the best before it, 10.0
+    trace.record(1000, 20.0, nets[2])   # crosses 2,000: still 10.0 before it
+    trace.record_test(900, False, nets[2])  # a test's steps count: crosses 3,000
+    assert trace.env_steps == 3100 and trace.evaluations == 3 and trace.test_steps == 900
+    assert [(p["checkpoint"], p["return"]) for p in trace.points] == [
+        (1000, 10.0), (2000, 10.0), (3000, 20.0)]
+    assert trace.improvements == [(600, 1, 10.0), (2200, 3, 20.0)]
+    trace.record_test(100, True, nets[1])
+    assert trace.solved_at == 3200
+    trace.record(100, 99.0, nets[0])  # after solving, the solver stays the result
+    assert trace.final_point()["return"] == 20.0
+
+
+def test_a_success_test_ends_the_run_and_its_solver_is_kept(tmp_path):
+    from eant.gym import StepTrace
+
+    Balanced = testtasks.BalancedNoVel
+    Balanced.step_trace = trace = StepTrace()
+    try:
+        result = eant.run(Balanced, out=tmp_path / "b", seed=3)
+    finally:
+        Balanced.step_trace = None
+    last = result.generations[-1]
+    assert last["solved"] is True and last["tests"]["steps"] > 0
+    assert len(result.generations) < 5, "the run ended when a test passed"
+    assert trace.solved_at is not None and trace.test_steps == last["tests"]["steps"]
+    solver = eant.load(tmp_path / "b" / "solution.json")
+    task = Balanced(seed=3)
+    assert task.evaluate(solver) >= 30.0
+    assert task.average_return(solver, task.success_seeds)[0] >= 30.0
+    # The test's seeds are the run's own, apart from the fitting ones.
+    assert not set(task.success_seeds) & set(task.fitting_seeds)
+
+
+def test_a_task_without_a_test_asks_for_none():
+    assert CartPoleNoVel(seed=1).success_test is None

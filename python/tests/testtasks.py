@@ -94,3 +94,19 @@ class Pendulum(eant.GymTask):
     """Gymnasium's Pendulum-v1."""
 
     env_id = "Pendulum-v1"
+
+
+class BalancedNoVel(eant.GymTask):
+    """CartPole-v1 without its speeds, ended by a short success test."""
+
+    env_id = "CartPole-v1"
+    masked = (1, 3)
+    preset = {"output_activation": "tanh", "generations": 5, "max_population": 2,
+              "runs_per_individual": 1, "cmaes": {"sigma0": 1.0, "max_fevals": 400}}
+
+    @dataclass
+    class Settings(eant.GymTask.Settings):
+        episodes: int = 2
+        heldout_episodes: int = 5
+        success_episodes: int = 3
+        success_bar: float = 30.0

@@ -102,3 +102,44 @@ fn one_generation_from_a_hidden_layer_optimises_that_fixed_topology() {
         "the weights were tuned"
     );
 }
+
+/// `initial_recurrence` wires the hidden layer's loops (the outputs' without one), and is
+/// refused without a hidden layer to wire.
+#[test]
+fn initial_recurrence_gives_the_fixed_recurrent_topologies() {
+    use eant_common::genome::Recurrence;
+    let looped = initial("task = \"dpnv\"\ninitial_hidden = 4\ninitial_recurrence = \"self\"\n");
+    assert_eq!(
+        looped,
+        Genome::one_hidden_layer_recurrent(3, 4, 1, Activation::Tanh, Recurrence::SelfLoops)
+            .unwrap()
+    );
+    let recurrent = |g: &Genome| {
+        g.genes()
+            .iter()
+            .filter(|g| matches!(g, Gene::Recurrent { .. }))
+            .count()
+    };
+    assert_eq!(recurrent(&looped), 4);
+    let full = initial("task = \"dpnv\"\ninitial_hidden = 4\ninitial_recurrence = \"full\"\n");
+    assert_eq!(recurrent(&full), 16);
+    let outputs = initial("initial_hidden = 0\ninitial_recurrence = \"full\"\n");
+    assert_eq!((recurrent(&outputs), outputs.weight_count()), (9, 3 * 14));
+    assert_eq!(
+        recurrent(&initial(
+            "initial_hidden = 4\ninitial_recurrence = \"none\"\n"
+        )),
+        0
+    );
+    let said = eant_tasks::config_from_toml("initial_recurrence = \"self\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        said.contains("initial_recurrence") && said.contains("initial_hidden"),
+        "{said}"
+    );
+    let said = eant_tasks::config_from_toml("initial_hidden = 2\ninitial_recurrence = \"elman\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(said.contains("elman"), "{said}");
+}

@@ -152,17 +152,69 @@ fn input_genes(inputs: usize) -> impl Iterator<Item = Gene> {
     (0..inputs as u32).map(|index| Gene::Input { index, weight: 0.0 })
 }
 
-/// Neuron `id` fed by every input and a bias, all weights 0.
-fn fed_by_every_input(id: NeuronId, inputs: usize, activation: Activation) -> Vec<Gene> {
+/// Neuron `id` fed by every input, a bias and the previous values of the neurons
+/// `remembered`, all weights 0.
+fn fed_by_every_input(
+    id: NeuronId,
+    inputs: usize,
+    activation: Activation,
+    remembered: &[NeuronId],
+) -> Vec<Gene> {
     let mut genes = vec![Gene::Neuron {
         id,
-        inputs: inputs as u32 + 1,
+        inputs: (inputs + 1 + remembered.len()) as u32,
         activation,
         weight: 0.0,
     }];
     genes.extend(input_genes(inputs));
     genes.push(Gene::Bias { weight: 0.0 });
+    genes.extend(remembered.iter().map(|&source| Gene::Recurrent {
+        source,
+        weight: 0.0,
+    }));
     genes
+}
+
+/// The recurrent connections of a fixed one-hidden-layer network (`initial_recurrence`):
+/// the layer that carries them is the hidden one, or the outputs when there is none.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Recurrence {
+    /// None: a feed-forward network.
+    #[default]
+    #[serde(rename = "none")]
+    FeedForward,
+    /// Each neuron of the layer is fed by its own previous value.
+    #[serde(rename = "self")]
+    SelfLoops,
+    /// Each neuron of the layer is fed by the previous values of all of them (Elman's
+    /// simple recurrent network).
+    #[serde(rename = "full")]
+    Full,
+}
+
+impl Recurrence {
+    /// The name as written in the config: `none`, `self` or `full`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Recurrence::FeedForward => "none",
+            Recurrence::SelfLoops => "self",
+            Recurrence::Full => "full",
+        }
+    }
+
+    /// Whether the network stays feed-forward.
+    pub fn is_feed_forward(&self) -> bool {
+        *self == Recurrence::FeedForward
+    }
+
+    /// The neurons whose previous values feed neuron `id` of a layer `layer`.
+    fn remembered(self, id: NeuronId, layer: &[NeuronId]) -> Vec<NeuronId> {
+        match self {
+            Recurrence::FeedForward => Vec::new(),
+            Recurrence::SelfLoops => vec![id],
+            Recurrence::Full => layer.to_vec(),
+        }
+    }
 }
 
 impl Genome {
@@ -241,13 +293,37 @@ impl Genome {
         outputs: usize,
         output_activation: Activation,
     ) -> Result<Self, GenomeError> {
+        Self::one_hidden_layer_recurrent(
+            inputs,
+            hidden,
+            outputs,
+            output_activation,
+            Recurrence::FeedForward,
+        )
+    }
+
+    /// [`one_hidden_layer_with`](Self::one_hidden_layer_with) with `recurrence` on its
+    /// hidden layer (with no hidden neuron, on its outputs), those weights 0 too.
+    pub fn one_hidden_layer_recurrent(
+        inputs: usize,
+        hidden: usize,
+        outputs: usize,
+        output_activation: Activation,
+        recurrence: Recurrence,
+    ) -> Result<Self, GenomeError> {
         if hidden == 0 {
-            let genes = (0..outputs)
-                .flat_map(|o| fed_by_every_input(o as NeuronId, inputs, output_activation))
+            let layer: Vec<NeuronId> = (0..outputs as NeuronId).collect();
+            let genes = layer
+                .iter()
+                .flat_map(|&o| {
+                    let remembered = recurrence.remembered(o, &layer);
+                    fed_by_every_input(o, inputs, output_activation, &remembered)
+                })
                 .collect();
             return Genome::new(inputs, outputs, genes);
         }
         let hidden_id = |h: usize| (outputs + h) as NeuronId;
+        let layer: Vec<NeuronId> = (0..hidden).map(hidden_id).collect();
         let mut genes = Vec::new();
         for o in 0..outputs {
             genes.push(Gene::Neuron {
@@ -258,7 +334,13 @@ impl Genome {
             });
             for h in 0..hidden {
                 if o == 0 {
-                    genes.extend(fed_by_every_input(hidden_id(h), inputs, Activation::Tanh));
+                    let remembered = recurrence.remembered(hidden_id(h), &layer);
+                    genes.extend(fed_by_every_input(
+                        hidden_id(h),
+                        inputs,
+                        Activation::Tanh,
+                        &remembered,
+                    ));
                 } else {
                     genes.push(Gene::Forward {
                         source: hidden_id(h),
@@ -414,6 +496,60 @@ mod tests {
                 ..
             }
         ));
+    }
+
+    #[test]
+    fn recurrent_hidden_layers_remember_what_the_feed_forward_one_forgets() {
+        let counts = |hidden, recurrence| {
+            let g = Genome::one_hidden_layer_recurrent(2, hidden, 2, Activation::Tanh, recurrence)
+                .unwrap();
+            (g.weight_count(), g.has_recurrent())
+        };
+        assert_eq!(counts(4, Recurrence::FeedForward), (4 * 3 + 2 * 5, false));
+        assert_eq!(counts(4, Recurrence::SelfLoops), (4 * 4 + 2 * 5, true));
+        assert_eq!(counts(4, Recurrence::Full), (4 * 7 + 2 * 5, true));
+        // With no hidden layer the outputs carry the loops.
+        assert_eq!(counts(0, Recurrence::SelfLoops), (2 * 4, true));
+        assert_eq!(counts(0, Recurrence::Full), (2 * 5, true));
+
+        // One hidden neuron, one input, a linear output that copies it: with its self-loop
+        // weight set, the output still answers an input that is gone.
+        let mut g =
+            Genome::one_hidden_layer_recurrent(1, 1, 1, Activation::Linear, Recurrence::SelfLoops)
+                .unwrap();
+        let genes = g.genes().to_vec();
+        let weights: Vec<f64> = genes
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| g.is_optimisable(i))
+            .map(|(_, gene)| match gene {
+                Gene::Neuron { .. } | Gene::Input { .. } | Gene::Recurrent { .. } => 1.0,
+                _ => 0.0,
+            })
+            .collect();
+        g.set_weights(&weights).unwrap();
+        let mut net = crate::network::Interpreter::new(&g);
+        let first = net.step(&[0.5]).unwrap()[0];
+        let after = net.step(&[0.0]).unwrap()[0];
+        assert_eq!(first, crate::detmath::tanh(0.5));
+        assert_eq!(
+            after,
+            crate::detmath::tanh(first),
+            "the self-loop carries it on"
+        );
+        let ff = Genome::one_hidden_layer_recurrent(
+            1,
+            1,
+            1,
+            Activation::Linear,
+            Recurrence::FeedForward,
+        )
+        .unwrap();
+        assert!(
+            ff.genes()
+                .iter()
+                .all(|g| !matches!(g, Gene::Recurrent { .. }))
+        );
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 pub mod defaults;
 pub mod draw;
+pub mod env_runs;
 pub mod plot;
 pub mod status;
 pub mod table;

@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use eant_common::config::Strategy;
+use eant_common::genome::Recurrence;
 use eant_common::registry::Registry;
 use eant_common::tools::{Measure, RunRecord, TaskTools};
 use plotters::coord::ranged1d::{KeyPointHint, Ranged};
@@ -52,6 +53,27 @@ pub enum XAxis {
     Generations,
     /// The evaluations spent so far, on a log axis: runs of any method at equal cost.
     Evaluations,
+    /// The environment steps spent so far, on a log axis, from each run's
+    /// `env_trace.jsonl`: the best network so far's held-out return.
+    EnvSteps,
+}
+
+impl XAxis {
+    /// Whether the axis counts a cost, on a log scale (the curves are best so far).
+    fn is_cost(self) -> bool {
+        self != XAxis::Generations
+    }
+}
+
+/// A point marked on the figure, with its legend entry: a published result, say.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mark {
+    /// Its horizontal position.
+    pub x: f64,
+    /// Its value.
+    pub y: f64,
+    /// The legend's words for it.
+    pub label: String,
 }
 
 /// How `plot` draws: the axes, the title and the median curve.
@@ -65,6 +87,10 @@ pub struct PlotOptions {
     pub title: Option<String>,
     /// Add the runs' median curve.
     pub median: bool,
+    /// Points to mark (`--mark X,Y,LABEL`).
+    pub marks: Vec<Mark>,
+    /// Horizontal lines to draw (`--line Y,LABEL`), beside the task's own.
+    pub lines: Vec<(String, f64)>,
 }
 
 /// A figure, ready to draw.
@@ -84,6 +110,8 @@ pub struct Figure {
     pub log_scale: bool,
     /// What the horizontal axis counts.
     pub x_axis: XAxis,
+    /// Points marked on it.
+    pub marks: Vec<Mark>,
 }
 
 fn method_label(tools: &dyn TaskTools, run: &RunRecord) -> String {
@@ -98,9 +126,14 @@ fn method_label(tools: &dyn TaskTools, run: &RunRecord) -> String {
             None => "no hidden".into(),
         },
     };
+    let loops = match config.initial_recurrence {
+        Recurrence::FeedForward => "",
+        Recurrence::SelfLoops => ", self-loops",
+        Recurrence::Full => ", fully recurrent",
+    };
     match (config.initial_hidden, config.generations, config.strategy) {
-        (Some(0), 1, _) => format!("CMA-ES, fixed linear {}", layers(None)),
-        (Some(h), 1, _) => format!("CMA-ES, fixed {}", layers(Some(h))),
+        (Some(0), 1, _) => format!("CMA-ES, fixed linear {}{loops}", layers(None)),
+        (Some(h), 1, _) => format!("CMA-ES, fixed {}{loops}", layers(Some(h))),
         (_, _, Strategy::Cmaes) => "CMA-ES EANT".into(),
         (_, _, Strategy::Es) => "EANT (ES)".into(),
     }
@@ -112,6 +145,7 @@ fn method_label(tools: &dyn TaskTools, run: &RunRecord) -> String {
 pub fn curve_of(tools: &dyn TaskTools, run: &RunRecord, x_axis: XAxis) -> Result<Curve> {
     let trace = match x_axis {
         XAxis::Evaluations => tools.trace_curve(run)?,
+        XAxis::EnvSteps => Some(super::env_runs::curve(run)?),
         XAxis::Generations => None,
     };
     let (points, solved) = match trace {
@@ -142,7 +176,7 @@ fn generation_points(
 ) -> Result<(Points, Points)> {
     let x_key = match x_axis {
         XAxis::Generations => "generation",
-        XAxis::Evaluations => "fevals",
+        XAxis::Evaluations | XAxis::EnvSteps => "fevals",
     };
     let (mut points, mut solved) = (Vec::new(), Vec::new());
     for (n, value) in &run.lines {
@@ -234,6 +268,7 @@ fn title_of(
     let against = match x_axis {
         XAxis::Generations => "",
         XAxis::Evaluations => " against evaluations",
+        XAxis::EnvSteps => " against env steps",
     };
     let n = runs.len();
     let noun = if n == 1 { "run" } else { "runs" };
@@ -246,8 +281,16 @@ fn title_of(
 /// The figure of `runs`: their curves and title, and their task's reference lines.
 pub fn figure(registry: &Registry, runs: &[RunRecord], options: &PlotOptions) -> Result<Figure> {
     let first = runs.first().context("nothing to plot")?;
-    let measure = registry.tools(&first.config.task)?.measure(&first.config);
-    for run in &runs[1..] {
+    let measure = if options.x_axis == XAxis::EnvSteps {
+        // Every task's runs draw the same thing against env steps: held-out returns.
+        super::env_runs::measure()
+    } else {
+        registry.tools(&first.config.task)?.measure(&first.config)
+    };
+    for run in runs[1..]
+        .iter()
+        .filter(|_| options.x_axis != XAxis::EnvSteps)
+    {
         let other = registry.tools(&run.config.task)?.measure(&run.config);
         if other.key != measure.key {
             bail!(
@@ -267,19 +310,16 @@ pub fn figure(registry: &Registry, runs: &[RunRecord], options: &PlotOptions) ->
         .map(|run| curve_of(registry.tools(&run.config.task)?, run, options.x_axis))
         .collect::<Result<Vec<_>>>()?;
     let median = if options.median {
-        median_curve(
-            &curves,
-            options.x_axis == XAxis::Evaluations,
-            measure.lower_is_better,
-        )
+        median_curve(&curves, options.x_axis.is_cost(), measure.lower_is_better)
     } else {
         None
     };
     // The reference lines of the first run's task (servo: the classic controllers).
-    let references = registry
+    let mut references = registry
         .report(&first.config)?
         .figure_lines()
         .unwrap_or_default();
+    references.extend(options.lines.iter().cloned());
     let title = match &options.title {
         Some(title) => title.clone(),
         None => title_of(registry, runs, &measure, options.x_axis)?,
@@ -292,6 +332,7 @@ pub fn figure(registry: &Registry, runs: &[RunRecord], options: &PlotOptions) ->
         references,
         log_scale: options.log_scale,
         x_axis: options.x_axis,
+        marks: options.marks.clone(),
     })
 }
 
@@ -476,6 +517,12 @@ const LEGEND_ROW: u32 = 22;
 enum Swatch {
     Line(ShapeStyle),
     Marker(ShapeStyle),
+    Cross(ShapeStyle),
+}
+
+/// A marked point's cross: black, thick, above every curve.
+fn mark_style() -> ShapeStyle {
+    ShapeStyle::from(BLACK).stroke_width(3)
 }
 
 /// The figure as SVG.
@@ -486,7 +533,10 @@ pub fn svg(figure: &Figure) -> Result<String> {
     }
     let log_scale = figure.log_scale;
     let all = || curves.iter().chain(&figure.median);
-    let values: Vec<f64> = all().flat_map(|c| c.points.iter().map(|p| p.1)).collect();
+    let values: Vec<f64> = all()
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .chain(figure.marks.iter().map(|m| m.y))
+        .collect();
     if log_scale && let Some(bad) = values.iter().find(|v| **v <= 0.0) {
         bail!("--log: a log axis cannot show the value {bad}; draw this figure without --log");
     }
@@ -502,7 +552,11 @@ pub fn svg(figure: &Figure) -> Result<String> {
         linear_ticks(y.low, y.high, 10)
     };
 
-    let xs = || all().flat_map(|c| c.points.iter().map(|p| p.0));
+    let xs = || {
+        all()
+            .flat_map(|c| c.points.iter().map(|p| p.0))
+            .chain(figure.marks.iter().map(|m| m.x))
+    };
     let (x_of, x_range, x_ticks): (fn(f64) -> f64, _, Vec<f64>) = match figure.x_axis {
         XAxis::Generations => {
             let last = xs().fold(1.0, f64::max);
@@ -513,7 +567,7 @@ pub fn svg(figure: &Figure) -> Result<String> {
                 .collect();
             (|g| g, 0.0..last, ticks)
         }
-        XAxis::Evaluations => {
+        XAxis::Evaluations | XAxis::EnvSteps => {
             let (lo, hi) = xs().fold((f64::INFINITY, 0.0f64), |(lo, hi), x| {
                 (lo.min(x), hi.max(x))
             });
@@ -549,6 +603,9 @@ pub fn svg(figure: &Figure) -> Result<String> {
     if let Some(median) = &figure.median {
         legend.push((median.label.clone(), Swatch::Line(median_style)));
     }
+    for mark in &figure.marks {
+        legend.push((mark.label.clone(), Swatch::Cross(mark_style())));
+    }
     if curves.iter().any(|c| !c.solved.is_empty()) {
         legend.push((
             "solved (the generation's success test passed)".into(),
@@ -582,7 +639,7 @@ pub fn svg(figure: &Figure) -> Result<String> {
         let y_label = |v: &f64| tick_label(if log_scale { 10f64.powf(*v) } else { *v });
         let x_label = |v: &f64| match figure.x_axis {
             XAxis::Generations => tick_label(*v),
-            XAxis::Evaluations => tick_label(10f64.powf(*v)),
+            XAxis::Evaluations | XAxis::EnvSteps => tick_label(10f64.powf(*v)),
         };
         let scale = if log_scale { " (log scale)" } else { "" };
         chart
@@ -594,6 +651,7 @@ pub fn svg(figure: &Figure) -> Result<String> {
             .x_desc(match figure.x_axis {
                 XAxis::Generations => "exploration generation",
                 XAxis::Evaluations => "evaluations (log scale)",
+                XAxis::EnvSteps => "env steps (log scale)",
             })
             .x_label_formatter(&x_label)
             .draw()
@@ -646,6 +704,14 @@ pub fn svg(figure: &Figure) -> Result<String> {
                 )
                 .map_err(|e| failed(&e))?;
         }
+        chart
+            .draw_series(
+                figure
+                    .marks
+                    .iter()
+                    .map(|m| Cross::new((x_of(m.x), axis(m.y)), 8, mark_style())),
+            )
+            .map_err(|e| failed(&e))?;
         // Reference lines off the scale: a note inside the plot's edge, the lines above
         // at its top right, those below at its bottom left (servo curves fall, so both
         // corners are clear of them).
@@ -693,6 +759,9 @@ pub fn svg(figure: &Figure) -> Result<String> {
                 Swatch::Marker(style) => legend_area
                     .draw(&Circle::new((x + 12, y), 6, *style))
                     .map_err(|e| failed(&e))?,
+                Swatch::Cross(style) => legend_area
+                    .draw(&Cross::new((x + 12, y), 7, *style))
+                    .map_err(|e| failed(&e))?,
             }
             legend_area
                 .draw(&Text::new(
@@ -705,6 +774,42 @@ pub fn svg(figure: &Figure) -> Result<String> {
         root.present().map_err(|e| failed(&e))?;
     }
     Ok(text)
+}
+
+/// `--mark X,Y,LABEL`: a point and its legend entry.
+pub fn parse_mark(text: &str) -> std::result::Result<Mark, String> {
+    let mut parts = text.splitn(3, ',');
+    let number = |part: Option<&str>, what: &str| -> std::result::Result<f64, String> {
+        let part = part.unwrap_or("").trim();
+        part.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{what} {part:?} is not a number (expected X,Y,LABEL)"))
+    };
+    let x = number(parts.next(), "X")?;
+    let y = number(parts.next(), "Y")?;
+    let label = parts.next().unwrap_or("").trim().to_string();
+    if label.is_empty() {
+        return Err("a mark needs a label: X,Y,LABEL".into());
+    }
+    Ok(Mark { x, y, label })
+}
+
+/// `--line Y,LABEL`: a horizontal line and its legend entry.
+pub fn parse_line(text: &str) -> std::result::Result<(String, f64), String> {
+    let (y, label) = text
+        .split_once(',')
+        .ok_or_else(|| format!("{text:?}: expected Y,LABEL"))?;
+    let y = y
+        .trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| format!("Y {y:?} is not a number (expected Y,LABEL)"))?;
+    if label.trim().is_empty() {
+        return Err("a line needs a label: Y,LABEL".into());
+    }
+    Ok((label.trim().to_string(), y))
 }
 
 /// The formats `--out` writes, by its extension.

@@ -3,6 +3,8 @@
 //! its task's (`TaskTools::table_rows`): servo runs give the champion's error on both
 //! pose sets, pole runs when and how they solved. Runs of one kind share a table (the
 //! pole benchmarks share one; each servo task has its own); a mix is refused, naming both.
+//! Runs that counted env steps (each with an `env_run.json`, see `env_runs`) share a
+//! table of their own, whatever their task.
 
 use std::path::PathBuf;
 
@@ -26,6 +28,12 @@ pub fn markdown(
         .map(|dir| read_run(registry, dir))
         .collect::<Result<Vec<_>>>()?;
     let first = logs.first().context("no run directory to tabulate")?;
+    if super::env_runs::all_have_sums(&logs) {
+        if !generations.is_empty() || !budgets.is_empty() {
+            bail!("a table of env-step runs has one row per run: no --at, no --budget");
+        }
+        return super::env_runs::markdown(&logs);
+    }
     let mut kinds = Vec::new();
     for run in &logs {
         let kind = registry.tools(&run.config.task)?.table_kind(&run.config);

@@ -1,0 +1,83 @@
+"""The velocity-masked comparison's table, from the runs' env_run.json files: per task and
+method, the median over seeds of the env steps at which the best so far first held the
+bar on the held-out episodes (a run that never did counts as beyond every budget), how
+many runs did, and the medians of the final held-out return, env steps, evaluations and
+wall time.
+
+    python experiments/novel/summary.py [RESULTS=experiments/results/novel] [--seeds 1-5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+from collections import defaultdict
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def median(values: list[float]) -> float:
+    return statistics.median(values) if values else math.nan
+
+
+def steps(value: float) -> str:
+    if math.isinf(value):
+        return "not reached"
+    if math.isnan(value):
+        return "-"
+    return f"{value / 1e3:,.1f} k" if value < 1e6 else f"{value / 1e6:,.2f} M"
+
+
+def rows(results: Path, seeds: set[int] | None):
+    by_method: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for path in sorted(results.glob("*/*/s*/env_run.json")):
+        run = json.loads(path.read_text())
+        if seeds is None or run["seed"] in seeds:
+            by_method[(run["task"], path.parent.parent.name)].append(run)
+    for (task, method), runs in sorted(by_method.items()):
+        to_bar = [r["env_steps_to_bar"] if r["env_steps_to_bar"] is not None else math.inf
+                  for r in runs]
+        yield {
+            "task": task,
+            "method": method,
+            "runs": len(runs),
+            "reached": sum(r["env_steps_to_bar"] is not None for r in runs),
+            "median_env_steps_to_bar": median(to_bar),
+            "median_heldout": median([r["heldout_return"] for r in runs]),
+            "median_env_steps": median([r["env_steps"] for r in runs]),
+            "median_evaluations": median([r["evaluations"] for r in runs]),
+            "median_wall_seconds": median([r["wall_seconds"] for r in runs]),
+            "seeds": sorted(r["seed"] for r in runs),
+        }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("results", nargs="?", type=Path,
+                        default=HERE.parent / "results" / "novel")
+    parser.add_argument("--seeds", default=None, help="e.g. 1-5")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    seeds = None
+    if args.seeds:
+        first, _, last = args.seeds.partition("-")
+        seeds = set(range(int(first), int(last or first) + 1))
+    table = list(rows(args.results, seeds))
+    if args.json:
+        print(json.dumps(table, indent=1))
+        return
+    print("| task | method | runs at the bar | env steps to the bar (median) | held-out return"
+          " (median) | env steps | evaluations | wall (s) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in table:
+        print(f"| {r['task']} | {r['method']} | {r['reached']}/{r['runs']} | "
+              f"{steps(r['median_env_steps_to_bar'])} | {r['median_heldout']:.2f} | "
+              f"{steps(r['median_env_steps'])} | {r['median_evaluations']:,.0f} | "
+              f"{r['median_wall_seconds']:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
