@@ -40,6 +40,14 @@ BARS = {
 }
 
 
+def repo_relative(path: Path) -> str:
+    """A path as the repository names it, where it lies inside; else as given."""
+    try:
+        return str(path.resolve().relative_to(HERE.parents[1]))
+    except ValueError:
+        return str(path)
+
+
 def parse_value(text: str):
     try:
         return tomllib.loads(f"v = {text}")["v"]
@@ -112,7 +120,7 @@ def main() -> int:
     champion, champion_min = points[-1]["heldout_return"], points[-1]["heldout_min"]
     summary = {
         "task": args.task,
-        "config": str(args.config),
+        "config": repo_relative(args.config),
         "sets": args.sets,
         "seed": args.seed,
         "env_steps": trace.env_steps,

@@ -121,6 +121,9 @@ enum Command {
         /// Draw a horizontal line, e.g. a task's bar: Y,LABEL; repeatable.
         #[arg(long = "line", value_parser = plot::parse_line)]
         lines: Vec<(String, f64)>,
+        /// One colour per method, not per run (many seeds of a few methods).
+        #[arg(long)]
+        by_method: bool,
     },
     /// The results table (Markdown) from run directories: for servo3 runs each
     /// champion's error on both pose sets, its size, the evaluations and the wall time so
@@ -312,6 +315,7 @@ fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {
             median,
             marks,
             lines,
+            by_method,
         } => {
             let options = plot::PlotOptions {
                 log_scale: log,
@@ -320,6 +324,7 @@ fn run(cli: Cli, registry: Registry) -> Result<run::RunEnd> {
                 median,
                 marks,
                 lines,
+                by_method,
             };
             plot::plot(&registry, &runs, &out, &options)?
         }

@@ -240,3 +240,58 @@ fn a_run_without_its_env_trace_or_with_steps_out_of_order_is_named() {
         );
     }
 }
+
+#[test]
+fn by_method_gives_the_runs_of_one_method_one_colour() {
+    let runs = [
+        eant_run("coloured-a"),
+        eant_run("coloured-b"),
+        env_run(
+            "coloured-fixed",
+            "generations = 1\ninitial_hidden = 4\ninitial_recurrence = \"self\"\n",
+            &[
+                (Some(1000), 800, 10.0),
+                (Some(2000), 1900, 30.0),
+                (None, 2500, 40.0),
+            ],
+            None,
+        ),
+    ];
+    let out = std::env::temp_dir().join(format!("eant-env-colours-{}.svg", std::process::id()));
+    let mut args = vec![
+        "plot",
+        "--x",
+        "env-steps",
+        "--by-method",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(runs.iter().map(|r| r.to_str().unwrap()));
+    let result = master(&args);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let svg = std::fs::read_to_string(&out).unwrap();
+    // The curves' strokes (polylines of more than the legend swatch's two points).
+    let strokes: Vec<String> = svg
+        .split("<polyline")
+        .skip(1)
+        .filter(|p| p[..p.find("/>").unwrap()].matches(',').count() > 2)
+        .map(|p| {
+            let start = p.find("stroke=\"").unwrap() + 8;
+            p[start..].split('"').next().unwrap().to_string()
+        })
+        .collect();
+    assert_eq!(strokes.len(), 3, "{strokes:?}");
+    assert_eq!(strokes[0], strokes[1], "two EANT runs, one colour");
+    assert_ne!(strokes[0], strokes[2], "the fixed run has its own");
+    // The legend has an entry a method, naming its runs.
+    let names = format!(
+        "({}, {})",
+        runs[0].file_name().unwrap().to_str().unwrap(),
+        runs[1].file_name().unwrap().to_str().unwrap()
+    );
+    assert_eq!(svg.matches(&names).count(), 1, "{svg}");
+}

@@ -20,7 +20,9 @@ average return over `Settings.episodes` episodes. Everything is stated once, her
 * success test (`success_episodes` > 0): a candidate whose fitting return reaches
   `success_bar` plays `success_episodes` more episodes (seeds from the run's seed, apart
   from the fitting ones and below 2^31); an average at or above the bar there solves
-  the task and ends the run. Its steps steer the search, so they are counted.
+  the task and ends the run (with `success_every_episode`, every episode must reach
+  the bar, and the test stops at the first that does not). Its steps steer the search,
+  so they are counted.
 * env steps: this process's steps of `evaluate` and of the held-out report are counted
   (`env_steps`, `heldout_env_steps`); a `StepTrace` on the class records the best
   fitting return so far against them.
@@ -170,6 +172,13 @@ class GymTask:
             default=0.0,
             metadata={"doc": "the average return that passes the success test"},
         )
+        success_every_episode: bool = dataclasses.field(
+            default=False,
+            metadata={
+                "doc": "the test needs every episode at the bar, not their average, and"
+                " stops at the first below it"
+            },
+        )
 
         def __post_init__(self) -> None:
             if not 1 <= self.episodes <= 10_000:
@@ -270,6 +279,17 @@ class GymTask:
             steps += n
         return float(np.mean(returns)) if returns else float("nan"), steps
 
+    def every_episode_reaches(self, network: Any, seeds: list[int]) -> tuple[bool, int]:
+        """Whether every episode's return reaches the success bar, and the env steps played
+        to know it: none after the first that falls short."""
+        steps = 0
+        for seed in seeds:
+            r, n = self.episode(network, seed)
+            steps += n
+            if r < self.settings.success_bar:
+                return False, steps
+        return True, steps
+
     def evaluate(self, network: Any) -> float:
         """The average return over the fitting episodes."""
         value, steps = self.average_return(network, self.fitting_seeds)
@@ -288,9 +308,12 @@ class GymTask:
         fitted = self._fitted.get(network.weights.tobytes())
         if fitted is None or fitted < self.settings.success_bar:
             return None
-        value, steps = self.average_return(network, self.success_seeds)
+        if self.settings.success_every_episode:
+            passed, steps = self.every_episode_reaches(network, self.success_seeds)
+        else:
+            value, steps = self.average_return(network, self.success_seeds)
+            passed = value >= self.settings.success_bar
         self.env_steps += steps
-        passed = value >= self.settings.success_bar
         if self.step_trace is not None:
             self.step_trace.record_test(steps, passed, network)
         return passed, steps

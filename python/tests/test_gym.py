@@ -152,5 +152,29 @@ def test_a_success_test_ends_the_run_and_its_solver_is_kept(tmp_path):
     assert not set(task.success_seeds) & set(task.fitting_seeds)
 
 
+def test_an_every_episode_test_stops_at_the_first_episode_below_the_bar():
+    net = zero_network(2, 2)
+    settings = CartPoleNoVel.Settings(episodes=1, success_episodes=6, success_bar=9.0)
+    probe = CartPoleNoVel(settings, seed=2)
+    episodes = [probe.episode(net, s) for s in probe.success_seeds]
+    short = [k for k, (r, _) in enumerate(episodes) if r < 9.0]
+    assert short and short[0] < 5, ("seed 2 must give a short episode before the last", episodes)
+    assert probe.evaluate(net) >= 9.0  # the gate: the fitting episode is at the bar
+
+    import dataclasses
+
+    strict = CartPoleNoVel(dataclasses.replace(settings, success_every_episode=True), seed=2)
+    strict.evaluate(net)
+    played = sum(n for _, n in episodes[: short[0] + 1])
+    assert strict.success_test(net) == (False, played)
+    # The average test plays them all; with the bar one step lower both pass.
+    assert probe.success_test(net) == (False, sum(n for _, n in episodes))
+    lower = CartPoleNoVel(dataclasses.replace(settings, success_bar=8.0,
+                                              success_every_episode=True), seed=2)
+    lower.evaluate(net)
+    assert min(r for r, _ in episodes) >= 8.0
+    assert lower.success_test(net) == (True, sum(n for _, n in episodes))
+
+
 def test_a_task_without_a_test_asks_for_none():
     assert CartPoleNoVel(seed=1).success_test is None

@@ -91,6 +91,8 @@ pub struct PlotOptions {
     pub marks: Vec<Mark>,
     /// Horizontal lines to draw (`--line Y,LABEL`), beside the task's own.
     pub lines: Vec<(String, f64)>,
+    /// One colour per method, not per run.
+    pub by_method: bool,
 }
 
 /// A figure, ready to draw.
@@ -112,6 +114,15 @@ pub struct Figure {
     pub x_axis: XAxis,
     /// Points marked on it.
     pub marks: Vec<Mark>,
+    /// One colour per method, not per run.
+    pub by_method: bool,
+}
+
+/// The run's name in a curve's label, `METHOD (NAME)`: the words in its last brackets.
+fn run_name(label: &str) -> &str {
+    label
+        .rsplit_once(" (")
+        .map_or(label, |(_, name)| name.trim_end_matches(')'))
 }
 
 fn method_label(tools: &dyn TaskTools, run: &RunRecord) -> String {
@@ -333,6 +344,7 @@ pub fn figure(registry: &Registry, runs: &[RunRecord], options: &PlotOptions) ->
         log_scale: options.log_scale,
         x_axis: options.x_axis,
         marks: options.marks.clone(),
+        by_method: options.by_method,
     })
 }
 
@@ -500,13 +512,15 @@ impl Ranged for Ticked {
     }
 }
 
-const PALETTE: [RGBColor; 6] = [
+const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(0, 158, 115),
     RGBColor(204, 121, 167),
     RGBColor(86, 180, 233),
     RGBColor(230, 159, 0),
+    RGBColor(117, 112, 179),
+    RGBColor(153, 102, 51),
 ];
 
 const WIDTH: u32 = 900;
@@ -589,7 +603,28 @@ pub fn svg(figure: &Figure) -> Result<String> {
         };
         ShapeStyle::from(color).stroke_width(1)
     };
-    let curve_style = |i: usize| ShapeStyle::from(PALETTE[i % PALETTE.len()]).stroke_width(2);
+    // A curve's colour: its own, or with `by_method` its method's (the legend's words
+    // before the run's name), so that many seeds of few methods stay readable.
+    let mut methods: Vec<&str> = Vec::new();
+    let colour_index: Vec<usize> = curves
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            if !figure.by_method {
+                return i;
+            }
+            let method = c.label.split(" (").next().unwrap_or(&c.label);
+            match methods.iter().position(|m| *m == method) {
+                Some(k) => k,
+                None => {
+                    methods.push(method);
+                    methods.len() - 1
+                }
+            }
+        })
+        .collect();
+    let colour = |i: usize| PALETTE[colour_index[i] % PALETTE.len()];
+    let curve_style = |i: usize| ShapeStyle::from(colour(i)).stroke_width(2);
     let median_style = ShapeStyle::from(BLACK).stroke_width(3);
     for &i in &on_scale {
         legend.push((
@@ -597,8 +632,23 @@ pub fn svg(figure: &Figure) -> Result<String> {
             Swatch::Line(reference_style(i)),
         ));
     }
-    for (i, curve) in curves.iter().enumerate() {
-        legend.push((curve.label.clone(), Swatch::Line(curve_style(i))));
+    if figure.by_method {
+        // One entry a method, naming its runs: thirty seeds' entries would bury the chart.
+        for (k, method) in methods.iter().enumerate() {
+            let runs: Vec<&str> = curves
+                .iter()
+                .zip(&colour_index)
+                .filter(|&(_, &c)| c == k)
+                .map(|(curve, _)| run_name(&curve.label))
+                .collect();
+            let first = colour_index.iter().position(|&c| c == k).unwrap_or(0);
+            let label = format!("{method} ({})", runs.join(", "));
+            legend.push((label, Swatch::Line(curve_style(first))));
+        }
+    } else {
+        for (i, curve) in curves.iter().enumerate() {
+            legend.push((curve.label.clone(), Swatch::Line(curve_style(i))));
+        }
     }
     if let Some(median) = &figure.median {
         legend.push((median.label.clone(), Swatch::Line(median_style)));
@@ -668,7 +718,7 @@ pub fn svg(figure: &Figure) -> Result<String> {
         }
         for (i, curve) in curves.iter().enumerate() {
             let points = curve.points.iter().map(|&(x, v)| (x_of(x), axis(v)));
-            let color = PALETTE[i % PALETTE.len()];
+            let color = colour(i);
             if curve.points.len() > 1 {
                 chart
                     .draw_series(LineSeries::new(points, curve_style(i)))
@@ -694,7 +744,7 @@ pub fn svg(figure: &Figure) -> Result<String> {
         }
         // The solved markers last, over every line.
         for (i, curve) in curves.iter().enumerate() {
-            let marker = ShapeStyle::from(PALETTE[i % PALETTE.len()]).filled();
+            let marker = ShapeStyle::from(colour(i)).filled();
             chart
                 .draw_series(
                     curve
