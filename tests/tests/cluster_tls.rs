@@ -52,7 +52,7 @@ fn worker_outcome(master: &str, extra: &[&str]) -> (bool, String) {
 fn workers_over_tls_give_the_in_process_champion_and_strangers_are_refused() {
     let config = scratch(
         "cluster-tls.toml",
-        "generations = 2\nmax_population = 2\n[cmaes]\nmax_fevals = 300\n",
+        "generations = 2\nmax_population = 2\n[cmaes]\nmax_fevals = 6000\n",
     );
     let reference = in_process_champion(&config, "reference-tls");
     let out = out_dir("tls");
