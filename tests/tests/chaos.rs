@@ -13,7 +13,7 @@ fn a_run_under_worker_and_master_faults_finds_the_undisturbed_champion() {
     let bin_dir = binary("eant-master").parent().unwrap().to_path_buf();
     let config = scratch(
         "chaos.toml",
-        "generations = 4\nmax_population = 3\n[cmaes]\nmax_fevals = 5000\n",
+        "generations = 4\nmax_population = 3\n[cmaes]\nmax_fevals = 10000\n",
     );
     let scratch_dir = config.parent().unwrap().to_path_buf();
     let reference = chaos::reference(&bin_dir, &config, &scratch_dir.join("chaos-reference"));

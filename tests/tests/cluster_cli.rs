@@ -229,7 +229,7 @@ fn a_paused_worker_dropped_as_lost_stops_its_stale_job_and_joins_again() {
 fn a_killed_master_resumed_on_its_address_gets_its_workers_back() {
     let config = scratch(
         "cluster-master-loss.toml",
-        "generations = 3\nmax_population = 2\n[cmaes]\nmax_fevals = 4000\n",
+        "generations = 3\nmax_population = 2\n[cmaes]\nmax_fevals = 8000\n",
     );
     let reference = in_process_champion(&config, "reference-master-loss");
     let out = out_dir("master-loss");
