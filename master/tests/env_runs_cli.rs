@@ -193,16 +193,20 @@ fn a_run_without_its_env_trace_or_with_steps_out_of_order_is_named() {
     let bare = eant_run("bare");
     std::fs::remove_file(bare.join("env_trace.jsonl")).unwrap();
     let out = std::env::temp_dir().join(format!("eant-env-bad-{}.svg", std::process::id()));
-    let said = master(&[
-        "plot",
-        bare.to_str().unwrap(),
-        "--x",
-        "env-steps",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!said.status.success());
-    let stderr = String::from_utf8_lossy(&said.stderr);
+    // A refused env-step plot of one run, and what it said.
+    let refused = |run: &Path| {
+        let said = master(&[
+            "plot",
+            run.to_str().unwrap(),
+            "--x",
+            "env-steps",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!said.status.success());
+        String::from_utf8_lossy(&said.stderr).into_owned()
+    };
+    let stderr = refused(&bare);
     assert!(stderr.contains("env_trace.jsonl"), "{stderr}");
     let shuffled = env_run(
         "shuffled",
@@ -210,16 +214,7 @@ fn a_run_without_its_env_trace_or_with_steps_out_of_order_is_named() {
         &[(Some(2000), 1990, 150.0), (Some(1000), 990, 20.0)],
         None,
     );
-    let said = master(&[
-        "plot",
-        shuffled.to_str().unwrap(),
-        "--x",
-        "env-steps",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!said.status.success());
-    let stderr = String::from_utf8_lossy(&said.stderr);
+    let stderr = refused(&shuffled);
     assert!(
         stderr.contains("line 2") && stderr.contains("before"),
         "{stderr}"
