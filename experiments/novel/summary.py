@@ -2,9 +2,10 @@
 method, the median over seeds of the env steps at which the best so far first held the
 bar on the held-out episodes (a run that never did counts as beyond every budget), how
 many runs did, and the medians of the final held-out return, env steps, evaluations and
-wall time.
+wall time. `--level L` adds the median env steps at which the best so far first held an
+average of L on the held-out episodes (a published score, say), read from env_trace.jsonl.
 
-    python experiments/novel/summary.py [RESULTS=experiments/results/novel] [--seeds 1-5]
+    python experiments/novel/summary.py [RESULTS=experiments/results/novel] [--seeds 1-5] [--level L]
 """
 
 from __future__ import annotations
@@ -31,16 +32,35 @@ def steps(value: float) -> str:
     return f"{value / 1e3:,.1f} k" if value < 1e6 else f"{value / 1e6:,.2f} M"
 
 
-def rows(results: Path, seeds: set[int] | None):
+def env_steps_to(trace: Path, solved_at: int | None, level: float) -> float:
+    """The env steps at which the run's best network so far first averaged `level` on the
+    held-out episodes, as run.py finds those to the bar: a checkpoint's, or once a test has
+    solved the task, the solver's at the test's steps; infinity if none did."""
+    for line in trace.read_text().splitlines():
+        point = json.loads(line)
+        mark = point["checkpoint"]
+        after_solving = solved_at is not None and (mark is None or mark > solved_at)
+        if point["heldout_return"] >= level:
+            if not after_solving:
+                return mark if mark is not None else point["env_steps"]
+            if mark is None:
+                return solved_at
+    return math.inf
+
+
+def rows(results: Path, seeds: set[int] | None, level: float | None = None):
     by_method: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for path in sorted(results.glob("*/*/s*/env_run.json")):
         run = json.loads(path.read_text())
+        if level is not None:
+            run["env_steps_to_level"] = env_steps_to(
+                path.parent / "env_trace.jsonl", run["solved_at_env_steps"], level)
         if seeds is None or run["seed"] in seeds:
             by_method[(run["task"], path.parent.parent.name)].append(run)
     for (task, method), runs in sorted(by_method.items()):
         to_bar = [r["env_steps_to_bar"] if r["env_steps_to_bar"] is not None else math.inf
                   for r in runs]
-        yield {
+        row = {
             "task": task,
             "method": method,
             "runs": len(runs),
@@ -52,6 +72,9 @@ def rows(results: Path, seeds: set[int] | None):
             "median_wall_seconds": median([r["wall_seconds"] for r in runs]),
             "seeds": sorted(r["seed"] for r in runs),
         }
+        if level is not None:
+            row["median_env_steps_to_level"] = median([r["env_steps_to_level"] for r in runs])
+        yield row
 
 
 def main() -> None:
@@ -59,22 +82,26 @@ def main() -> None:
     parser.add_argument("results", nargs="?", type=Path,
                         default=HERE.parent / "results" / "novel")
     parser.add_argument("--seeds", default=None, help="e.g. 1-5")
+    parser.add_argument("--level", type=float, default=None,
+                        help="also the env steps to this held-out average")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     seeds = None
     if args.seeds:
         first, _, last = args.seeds.partition("-")
         seeds = set(range(int(first), int(last or first) + 1))
-    table = list(rows(args.results, seeds))
+    table = list(rows(args.results, seeds, args.level))
     if args.json:
         print(json.dumps(table, indent=1))
         return
-    print("| task | method | runs at the bar | env steps to the bar (median) | held-out return"
-          " (median) | env steps | evaluations | wall (s) |")
-    print("|---|---|---|---|---|---|---|---|")
+    extra = "" if args.level is None else f" env steps to {args.level:g} (median) |"
+    print("| task | method | runs at the bar | env steps to the bar (median) |" + extra +
+          " held-out return (median) | env steps | evaluations | wall (s) |")
+    print("|---|---|---|---|" + ("---|" if extra else "") + "---|---|---|---|")
     for r in table:
+        to_level = "" if args.level is None else f" {steps(r['median_env_steps_to_level'])} |"
         print(f"| {r['task']} | {r['method']} | {r['reached']}/{r['runs']} | "
-              f"{steps(r['median_env_steps_to_bar'])} | {r['median_heldout']:.2f} | "
+              f"{steps(r['median_env_steps_to_bar'])} |{to_level} {r['median_heldout']:.2f} | "
               f"{steps(r['median_env_steps'])} | {r['median_evaluations']:,.0f} | "
               f"{r['median_wall_seconds']:.0f} |")
 

@@ -72,6 +72,21 @@ fn fixed_run(name: &str) -> PathBuf {
     )
 }
 
+/// A fixed topology restarted by EANT's loop: its structure kept over the generations.
+fn restarts_run(name: &str) -> PathBuf {
+    env_run(
+        name,
+        "generations = 40\ninitial_hidden = 4\ninitial_recurrence = \"self\"\n\
+         [mutation]\nkeep_structure = true\n",
+        &[
+            (Some(1000), 900, 15.0),
+            (Some(2000), 1500, 45.0),
+            (None, 2200, 60.0),
+        ],
+        None,
+    )
+}
+
 /// The SVG's texts and its polylines' points.
 fn read_svg(path: &Path) -> (Vec<String>, Vec<Vec<(f64, f64)>>) {
     let svg = std::fs::read_to_string(path).unwrap();
@@ -162,7 +177,13 @@ fn plot_draws_held_out_returns_against_env_steps_with_marks_and_lines() {
 #[test]
 fn table_lists_env_step_runs_one_row_each_with_their_method() {
     let (eant, fixed) = (eant_run("tabled"), fixed_run("tabled-fixed"));
-    let result = master(&["table", eant.to_str().unwrap(), fixed.to_str().unwrap()]);
+    let restarts = restarts_run("tabled-restarts");
+    let result = master(&[
+        "table",
+        eant.to_str().unwrap(),
+        fixed.to_str().unwrap(),
+        restarts.to_str().unwrap(),
+    ]);
     assert!(
         result.status.success(),
         "{}",
@@ -170,7 +191,7 @@ fn table_lists_env_step_runs_one_row_each_with_their_method() {
     );
     let text = String::from_utf8(result.stdout).unwrap();
     let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| servo3")).collect();
-    assert_eq!(rows.len(), 2, "{text}");
+    assert_eq!(rows.len(), 3, "{text}");
     assert!(
         rows[0].contains("| EANT |")
             && rows[0].contains("| 3000 |")
@@ -182,6 +203,11 @@ fn table_lists_env_step_runs_one_row_each_with_their_method() {
         rows[1].contains("CMA-ES, fixed, 4 hidden, self-loops") && rows[1].contains("| — |"),
         "{}",
         rows[1]
+    );
+    assert!(
+        rows[2].contains("| CMA-ES restarts, fixed, 4 hidden, self-loops |"),
+        "{}",
+        rows[2]
     );
     let refused = master(&["table", eant.to_str().unwrap(), "--at", "0"]);
     assert!(!refused.status.success());
@@ -251,6 +277,7 @@ fn by_method_gives_the_runs_of_one_method_one_colour() {
             ],
             None,
         ),
+        restarts_run("coloured-restarts"),
     ];
     let out = std::env::temp_dir().join(format!("eant-env-colours-{}.svg", std::process::id()));
     let mut args = vec![
@@ -279,9 +306,20 @@ fn by_method_gives_the_runs_of_one_method_one_colour() {
             p[start..].split('"').next().unwrap().to_string()
         })
         .collect();
-    assert_eq!(strokes.len(), 3, "{strokes:?}");
+    assert_eq!(strokes.len(), 4, "{strokes:?}");
     assert_eq!(strokes[0], strokes[1], "two EANT runs, one colour");
     assert_ne!(strokes[0], strokes[2], "the fixed run has its own");
+    // Kept structure over many generations is a fixed topology with restarts, not EANT.
+    assert_ne!(
+        strokes[3], strokes[0],
+        "the restarted fixed run is not EANT's"
+    );
+    assert_ne!(strokes[3], strokes[2], "nor the single-run fixed one's");
+    let restarts = format!(
+        "CMA-ES restarts, fixed 10-4-3, self-loops ({})",
+        runs[3].file_name().unwrap().to_str().unwrap()
+    );
+    assert_eq!(svg.matches(&restarts).count(), 1, "{svg}");
     // The legend has an entry a method, naming its runs.
     let names = format!(
         "({}, {})",

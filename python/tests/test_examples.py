@@ -91,3 +91,18 @@ def test_a_committed_novel_result_scores_its_recorded_return_here_and_in_gymnasi
     # EANT's, in Gymnasium itself, with the zoo's masking written out and numpy's tanh.
     env_id, mask, flags = ZOO_MASKS[run["task"]]
     assert replay(result, env_id, ["--mask", mask, *flags]) == pytest.approx(heldout, abs=0.01)
+
+
+def test_the_summary_finds_each_committed_runs_steps_to_its_bar_from_its_trace():
+    sys.path.insert(0, str(REPO / "experiments" / "novel"))
+    import summary
+
+    for path in NOVEL_RUNS:
+        run = json.loads(path.read_text())
+        trace = path.parent / "env_trace.jsonl"
+        found = summary.env_steps_to(trace, run["solved_at_env_steps"], run["bar"])
+        recorded = run["env_steps_to_bar"]
+        assert found == (recorded if recorded is not None else float("inf")), path
+        # A lower level is held no later, and one above every return never.
+        assert summary.env_steps_to(trace, run["solved_at_env_steps"], run["bar"] - 1) <= found
+        assert summary.env_steps_to(trace, run["solved_at_env_steps"], 1e9) == float("inf")

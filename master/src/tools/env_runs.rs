@@ -115,15 +115,18 @@ pub fn all_have_sums(runs: &[RunRecord]) -> bool {
 /// The method, as the table names it: EANT, or CMA-ES on which fixed topology.
 pub fn method(run: &RunRecord) -> String {
     let config = &run.config;
+    let loops = match config.initial_recurrence {
+        Recurrence::FeedForward => "feed-forward",
+        Recurrence::SelfLoops => "self-loops",
+        Recurrence::Full => "fully recurrent",
+    };
+    // Structure kept, generations are restarts: a fixed topology, not EANT.
+    if config.mutation.keep_structure {
+        let hidden = config.initial_hidden.unwrap_or(0);
+        return format!("CMA-ES restarts, fixed, {hidden} hidden, {loops}");
+    }
     match (config.initial_hidden, config.generations) {
-        (Some(hidden), 1) => {
-            let loops = match config.initial_recurrence {
-                Recurrence::FeedForward => "feed-forward",
-                Recurrence::SelfLoops => "self-loops",
-                Recurrence::Full => "fully recurrent",
-            };
-            format!("CMA-ES, fixed, {hidden} hidden, {loops}")
-        }
+        (Some(hidden), 1) => format!("CMA-ES, fixed, {hidden} hidden, {loops}"),
         (Some(hidden), _) => format!("EANT from {hidden} hidden"),
         (None, _) if config.initial_self_loop => "EANT from the self-loop".into(),
         (None, _) => "EANT".into(),

@@ -142,6 +142,13 @@ fn method_label(tools: &dyn TaskTools, run: &RunRecord) -> String {
         Recurrence::SelfLoops => ", self-loops",
         Recurrence::Full => ", fully recurrent",
     };
+    // Structure kept, generations are restarts: a fixed topology, not EANT.
+    if config.mutation.keep_structure {
+        return match config.initial_hidden {
+            None | Some(0) => format!("CMA-ES restarts, fixed linear {}{loops}", layers(None)),
+            Some(h) => format!("CMA-ES restarts, fixed {}{loops}", layers(Some(h))),
+        };
+    }
     match (config.initial_hidden, config.generations, config.strategy) {
         (Some(0), 1, _) => format!("CMA-ES, fixed linear {}{loops}", layers(None)),
         (Some(h), 1, _) => format!("CMA-ES, fixed {}{loops}", layers(Some(h))),
