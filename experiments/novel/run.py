@@ -30,6 +30,7 @@ sys.path.insert(0, str(HERE.parents[1] / "examples" / "python"))
 import eant  # noqa: E402
 import novel  # noqa: E402
 from eant.gym import StepTrace  # noqa: E402
+from summary import steps_to_level  # noqa: E402
 
 # The bars on the held-out average (CartPole: every episode, i.e. 500).
 BARS = {
@@ -101,22 +102,11 @@ def main() -> int:
     solution = args.out / "solution.json"
     final = solution.read_text() if solution.exists() else result.champion.to_json()
     points[-1]["genome"] = final
-    # The env steps at which the run's best so far first held the bar on the held-out
-    # episodes: a checkpoint's network was the best after that many steps; once a test
-    # has solved the task, the run is over at its steps (the generation's other jobs
-    # may go on, counted in env_steps, but nothing after the test is its result).
-    reached = None
     with open(args.out / "env_trace.jsonl", "w") as out:
         for point in points:
             point["heldout_return"], point["heldout_min"] = heldout(task, point["genome"])
-            mark = point["checkpoint"]
-            after_solving = trace.solved_at is not None and (mark is None or mark > trace.solved_at)
-            if reached is None and point["heldout_return"] >= bar:
-                if not after_solving:
-                    reached = mark if mark is not None else point["env_steps"]
-                elif mark is None:
-                    reached = trace.solved_at
             out.write(json.dumps(point) + "\n")
+    reached = steps_to_level(points, trace.solved_at, bar)
     champion, champion_min = points[-1]["heldout_return"], points[-1]["heldout_min"]
     summary = {
         "task": args.task,
@@ -135,7 +125,7 @@ def main() -> int:
         "champion_neurons": eant.from_json(final).neurons,
         "champion_recurrent": eant.from_json(final).recurrent,
         "bar": bar,
-        "env_steps_to_bar": reached,
+        "env_steps_to_bar": None if reached == float("inf") else reached,
     }
     (args.out / "env_run.json").write_text(json.dumps(summary, indent=1) + "\n")
     print(json.dumps(summary))

@@ -32,12 +32,12 @@ def steps(value: float) -> str:
     return f"{value / 1e3:,.1f} k" if value < 1e6 else f"{value / 1e6:,.2f} M"
 
 
-def env_steps_to(trace: Path, solved_at: int | None, level: float) -> float:
-    """The env steps at which the run's best network so far first averaged `level` on the
-    held-out episodes, as run.py finds those to the bar: a checkpoint's, or once a test has
-    solved the task, the solver's at the test's steps; infinity if none did."""
-    for line in trace.read_text().splitlines():
-        point = json.loads(line)
+def steps_to_level(points, solved_at: int | None, level: float) -> float:
+    """The env steps at which a run's best network so far first averaged `level` on the
+    held-out episodes, from its trace points in order: a checkpoint's, or once a test has
+    solved the task, the solver's (the last point) at the test's steps, since nothing after
+    the test is the run's result; infinity if none did."""
+    for point in points:
         mark = point["checkpoint"]
         after_solving = solved_at is not None and (mark is None or mark > solved_at)
         if point["heldout_return"] >= level:
@@ -46,6 +46,12 @@ def env_steps_to(trace: Path, solved_at: int | None, level: float) -> float:
             if mark is None:
                 return solved_at
     return math.inf
+
+
+def env_steps_to(trace: Path, solved_at: int | None, level: float) -> float:
+    """`steps_to_level` of a run's env_trace.jsonl."""
+    points = (json.loads(line) for line in trace.read_text().splitlines())
+    return steps_to_level(points, solved_at, level)
 
 
 def rows(results: Path, seeds: set[int] | None, level: float | None = None):
